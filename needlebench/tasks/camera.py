@@ -1,0 +1,79 @@
+"""The fixed third-person RGB-D camera: rendering, depth linearisation, segmentation labels.
+
+The camera looks at the workspace centre from the −x side, 120 mm away and 55° above the
+plane, with a 45° vertical field of view: image rows run from far (+x) to near (−x),
+columns from +y (left) to −y (right), and the workspace spans about rows 100–425 and
+columns 55–545 of a 600 × 600 frame.
+Depth comes linearised from the z-buffer in millimetres and as uint8 over
+``DEPTH_RANGE_MM`` (near → 0, far → 255).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from .scene import SIM_PER_MM, Scene
+
+TARGET_MM = (0.0, 0.0, 5.0)
+DISTANCE_MM = 120.0
+YAW_DEG, PITCH_DEG = -90.0, -55.0
+FOV_DEG = 45.0
+CLIP_MM = (30.0, 300.0)  # projection near/far planes
+DEPTH_RANGE_MM = (70.0, 170.0)  # uint8 depth: 0 at 70 mm, 255 at 170 mm (clipped)
+
+#: Segmentation labels (uint8) in ``Frame.segmentation``.
+BACKGROUND, PLANE, NEEDLE, GRIPPER = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class Frame:
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth_mm: np.ndarray  # (H, W) float32, metric distance along the optical axis
+    segmentation: np.ndarray  # (H, W) uint8 labels
+
+
+def depth_to_uint8(depth_mm: np.ndarray) -> np.ndarray:
+    near, far = DEPTH_RANGE_MM
+    scaled = (depth_mm - near) * (255.0 / (far - near))
+    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
+
+
+class Camera:
+    """Renders a :class:`Scene` at ``size`` × ``size`` pixels with PyBullet's TinyRenderer."""
+
+    def __init__(self, scene: Scene, size: int = 600) -> None:
+        self.scene = scene
+        self.size = int(size)
+        cid = scene.cid
+        self.view = p.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=[v * SIM_PER_MM for v in TARGET_MM],
+            distance=DISTANCE_MM * SIM_PER_MM, yaw=YAW_DEG, pitch=PITCH_DEG, roll=0.0,
+            upAxisIndex=2, physicsClientId=cid,
+        )
+        near, far = (v * SIM_PER_MM for v in CLIP_MM)
+        self.projection = p.computeProjectionMatrixFOV(
+            fov=FOV_DEG, aspect=1.0, nearVal=near, farVal=far, physicsClientId=cid
+        )
+
+    def render(self, segmentation: bool = True) -> Frame:
+        scene, size = self.scene, self.size
+        flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
+        _, _, rgba, zbuf, seg = p.getCameraImage(
+            size, size, self.view, self.projection, shadow=0, flags=flags,
+            renderer=p.ER_TINY_RENDERER, physicsClientId=scene.cid,
+        )
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[..., :3]
+        near, far = CLIP_MM
+        z = np.asarray(zbuf, dtype=np.float32).reshape(size, size)
+        depth = far * near / (far - (far - near) * z)
+        labels = np.zeros((size, size), dtype=np.uint8)
+        if segmentation:
+            ids = np.asarray(seg, dtype=np.int64).reshape(size, size)
+            labels[ids == scene.plane] = PLANE
+            labels[ids == scene.gripper] = GRIPPER
+            if scene.needle_body is not None:
+                labels[ids == scene.needle_body] = NEEDLE
+        return Frame(rgb, depth.astype(np.float32), labels)

@@ -1,0 +1,334 @@
+"""Needle geometry: the named variants, the procedural sampler and user meshes.
+
+A needle is described by its wire centreline (points in the needle's own frame, millimetres,
+lying flat in the x–y plane and centred on the origin), the wire radius, and its collision
+pieces: a compound of small convex shapes along the wire (capsules for generated needles,
+spheres from a voxelisation for user meshes). Visual meshes are swept tubes built with trimesh
+and cached on disk, so nothing binary lives in git.
+
+Variants (all millimetres):
+
+============  ======================================================================
+standard      circular arc of 219° (radius ≈ 7.5): ≈ 16 × 11 footprint, 1.0 mm wire
+small         standard × 0.75 (wire too)
+large         standard × 1.3 (wire too)
+irregular1    "J" hook: a straight 10 mm shank ending in a 180° arc of radius 5 (centreline)
+irregular2    "S" wave: one sine period, 15 long, 10 peak to peak (centreline)
+============  ======================================================================
+
+The ``random`` sampler (:func:`sample_needle`) draws a family (arc, J, S) and its size from
+:data:`RANDOM_RANGES`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+NAMED = ("standard", "small", "large", "irregular1", "irregular2")
+
+#: Ranges the procedural ``random`` needle is drawn from (uniform).
+RANDOM_RANGES = {
+    "family": ("arc", "j", "s"),
+    "scale": (0.7, 1.35),  # applied to the standard-size shape, wire included
+    "arc_degrees": (150.0, 240.0),  # arc family only
+    "wire_diameter_mm": (0.8, 1.2),  # before scaling
+}
+
+_MIN_SPAN_MM, _MAX_SPAN_MM = 2.0, 40.0
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One convex collision piece in the needle frame (mm)."""
+
+    kind: str  # "capsule" (along local z) or "sphere"
+    radius: float
+    length: float  # capsule cylinder length; 0 for spheres
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]  # x, y, z, w
+
+
+@dataclass(frozen=True)
+class Needle:
+    """Geometry of one needle, in millimetres, in a frame centred on its centreline."""
+
+    name: str
+    centreline: np.ndarray  # (N, 3) points along the wire
+    wire_radius: float
+    pieces: tuple[Piece, ...]
+    mesh_path: str | None = None  # visual mesh (OBJ, mm); None: draw the pieces
+    mesh_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # mesh origin in needle frame
+    tangents: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        pts = self.centreline
+        t = np.gradient(pts, axis=0)
+        t /= np.linalg.norm(t, axis=1, keepdims=True) + 1e-12
+        object.__setattr__(self, "tangents", t)
+
+    @property
+    def footprint(self) -> tuple[float, float]:
+        """Bounding-box size (x, y) of the wire, including its thickness."""
+        span = self.centreline[:, :2].max(0) - self.centreline[:, :2].min(0)
+        return float(span[0] + 2 * self.wire_radius), float(span[1] + 2 * self.wire_radius)
+
+    @property
+    def arc_length(self) -> np.ndarray:
+        """Cumulative length along the centreline at each point."""
+        seg = np.linalg.norm(np.diff(self.centreline, axis=0), axis=1)
+        return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+# ---------------------------------------------------------------- centrelines
+
+
+def _arc(radius: float, degrees: float, n: int = 48) -> np.ndarray:
+    half = np.radians(degrees) / 2
+    a = np.linspace(-half, half, n) + np.pi / 2
+    return np.stack([radius * np.cos(a), radius * np.sin(a)], axis=1)
+
+
+def _j_hook(shank: float = 10.0, radius: float = 5.0, n: int = 48) -> np.ndarray:
+    line = np.stack([np.linspace(-shank, 0, n // 3, endpoint=False), np.zeros(n // 3)], 1)
+    a = np.linspace(-np.pi / 2, np.pi / 2, n - n // 3)
+    hook = np.stack([radius * np.cos(a), radius * (1 + np.sin(a))], 1)
+    return np.concatenate([line, hook])
+
+
+def _s_wave(length: float = 15.0, height: float = 10.0, n: int = 48) -> np.ndarray:
+    # Sample uniformly in arc length so collision pieces are evenly spaced.
+    x = np.linspace(0, length, 1000)
+    y = height / 2 * np.sin(2 * np.pi * x / length)
+    s = np.concatenate([[0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    si = np.linspace(0, s[-1], n)
+    return np.stack([np.interp(si, s, x), np.interp(si, s, y)], 1)
+
+
+def _fit_box(xy: np.ndarray, box: tuple[float, float]) -> np.ndarray:
+    """Scale a 2-D centreline uniformly so its extent fits ``box`` (inner, without wire)."""
+    span = xy.max(0) - xy.min(0)
+    return xy * min(box[0] / span[0], box[1] / span[1] if span[1] > 0 else np.inf)
+
+
+def _centred(xy: np.ndarray) -> np.ndarray:
+    pts = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)
+    return pts - pts.mean(axis=0)
+
+
+# ---------------------------------------------------------------- pieces and meshes
+
+
+def _capsules(pts: np.ndarray, radius: float, every: int = 3) -> tuple[Piece, ...]:
+    """Capsules joining every ``every``-th centreline point."""
+    idx = list(range(0, len(pts), every))
+    if idx[-1] != len(pts) - 1:
+        idx.append(len(pts) - 1)
+    pieces = []
+    for i, j in zip(idx[:-1], idx[1:]):
+        a, b = pts[i], pts[j]
+        d = b - a
+        length = float(np.linalg.norm(d))
+        pieces.append(Piece("capsule", radius, length, tuple((a + b) / 2), _quat_z_to(d / length)))
+    return tuple(pieces)
+
+
+def _quat_z_to(v: np.ndarray) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) rotating +z onto unit vector ``v``."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, v)
+    s = np.linalg.norm(axis)
+    c = float(np.dot(z, v))
+    if s < 1e-9:
+        return (0.0, 0.0, 0.0, 1.0) if c > 0 else (1.0, 0.0, 0.0, 0.0)
+    half = np.arctan2(s, c) / 2
+    ax = axis / s * np.sin(half)
+    return (float(ax[0]), float(ax[1]), float(ax[2]), float(np.cos(half)))
+
+
+def cache_dir() -> Path:
+    """Where generated meshes live (``$NEEDLEBENCH_CACHE`` or ``~/.cache/needlebench``)."""
+    root = os.environ.get("NEEDLEBENCH_CACHE") or Path.home() / ".cache" / "needlebench"
+    path = Path(root) / "needles"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def tube_mesh(pts: np.ndarray, radius: float, sections: int = 12):
+    """A closed swept tube along ``pts`` (a ``trimesh.Trimesh``, millimetres)."""
+    import trimesh
+
+    n = len(pts)
+    t = np.gradient(pts, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    up = np.array([0.0, 0.0, 1.0])
+    side = np.cross(t, up)
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    normal = np.cross(side, t)
+    ang = np.linspace(0, 2 * np.pi, sections, endpoint=False)
+    ring = np.cos(ang)[None, :, None] * side[:, None] + np.sin(ang)[None, :, None] * normal[:, None]
+    verts = (pts[:, None] + radius * ring).reshape(-1, 3)
+    faces = []
+    for i in range(n - 1):
+        for k in range(sections):
+            a, b = i * sections + k, i * sections + (k + 1) % sections
+            c, d = a + sections, b + sections
+            faces += [[a, c, b], [b, c, d]]
+    caps = [len(verts), len(verts) + 1]
+    verts = np.vstack([verts, pts[0], pts[-1]])
+    last = (n - 1) * sections
+    for k in range(sections):
+        faces.append([caps[0], k, (k + 1) % sections])
+        faces.append([caps[1], last + (k + 1) % sections, last + k])
+    return trimesh.Trimesh(verts, np.array(faces), process=False)
+
+
+def _cached_mesh(name: str, pts: np.ndarray, radius: float) -> str:
+    key = hashlib.sha256(np.round(pts, 6).tobytes() + repr(radius).encode()).hexdigest()[:12]
+    path = cache_dir() / f"{name}-{key}.obj"
+    if not path.exists():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tube_mesh(pts, radius).export(tmp, file_type="obj")
+        os.replace(tmp, path)
+    return str(path)
+
+
+def _from_centreline(name: str, xy: np.ndarray, radius: float, mesh: bool = True) -> Needle:
+    pts = _centred(xy)
+    mesh_path = _cached_mesh(name, pts, radius) if mesh else None
+    return Needle(name, pts, radius, _capsules(pts, radius), mesh_path)
+
+
+# ---------------------------------------------------------------- public constructors
+
+_STANDARD_WIRE = 0.5  # radius, mm
+_INNER_BOX = (16.0 - 2 * _STANDARD_WIRE, 11.0 - 2 * _STANDARD_WIRE)
+
+
+def _shape(family: str, arc_degrees: float = 219.0) -> np.ndarray:
+    if family == "arc":
+        return _arc(1.0, arc_degrees)
+    if family == "j":
+        return _j_hook()
+    if family == "s":
+        return _s_wave()
+    raise ValueError(f"unknown needle family {family!r}")
+
+
+def named_needle(name: str) -> Needle:
+    """One of :data:`NAMED`; the standard arc fits a 16 × 11 mm footprint."""
+    if name not in NAMED:
+        raise ValueError(f"unknown needle {name!r}; choose one of {', '.join(NAMED)} or a mesh path")
+    family = {"irregular1": "j", "irregular2": "s"}.get(name, "arc")
+    xy = _fit_box(_shape(family), _INNER_BOX)
+    scale = {"small": 0.75, "large": 1.3}.get(name, 1.0)
+    # Scale the footprint including the wire, so "large" is 1.3× the standard's outline.
+    return _from_centreline(name, xy * scale, _STANDARD_WIRE * scale)
+
+
+def sample_needle(rng: np.random.Generator) -> Needle:
+    """A procedural needle drawn from :data:`RANDOM_RANGES` (no mesh file: drawn from pieces)."""
+    r = RANDOM_RANGES
+    family = r["family"][int(rng.integers(len(r["family"])))]
+    scale = float(rng.uniform(*r["scale"]))
+    arc = float(rng.uniform(*r["arc_degrees"]))
+    wire = float(rng.uniform(*r["wire_diameter_mm"])) / 2
+    xy = _fit_box(_shape(family, arc), _INNER_BOX) if family != "arc" else _arc(8.0, arc)
+    return _from_centreline(f"random-{family}", xy * scale, wire * scale, mesh=False)
+
+
+def mesh_needle(path: str | os.PathLike) -> Needle:
+    """A user needle mesh (any format trimesh reads, in millimetres, lying flat in x–y).
+
+    The wire radius is half the mesh's height; the centreline is the skeleton of a voxelisation
+    (:func:`_skeleton`), smoothed and resampled; collision pieces are capsules along it, as
+    for generated needles. The mesh itself is the visual.
+    """
+    import trimesh
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"needle mesh {str(p)!r} does not exist")
+    try:
+        mesh = trimesh.load(p, force="mesh")
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise ValueError(f"needle mesh {str(p)!r} could not be read: {exc}") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"needle mesh {str(p)!r} contains no triangles")
+    span = mesh.extents
+    if not (_MIN_SPAN_MM <= span.max() <= _MAX_SPAN_MM) or not np.all(np.isfinite(span)):
+        raise ValueError(
+            f"needle mesh {str(p)!r} spans {span.max():.3g} units; needlebench expects a needle "
+            f"in millimetres between {_MIN_SPAN_MM:g} and {_MAX_SPAN_MM:g} mm long"
+        )
+    thickness = float(span[2])
+    if thickness > 0.5 * span[:2].max():
+        raise ValueError(
+            f"needle mesh {str(p)!r} is {thickness:.3g} mm tall for {span[:2].max():.3g} mm long; "
+            "a needle must lie flat in the x-y plane"
+        )
+    radius = max(thickness / 2, 0.2)
+    pitch = radius / 2
+    centres = np.asarray(mesh.voxelized(pitch).fill().points)
+    if len(centres) < 4:
+        raise ValueError(f"needle mesh {str(p)!r} is too small to build collision pieces from")
+    line = _resample(_smooth(_skeleton(centres, pitch)), 48)
+    offset = np.array([*line.mean(0)[:2], mesh.bounds[0, 2] + radius])
+    line = line - offset
+    line[:, 2] = 0.0
+    return Needle(f"mesh:{p.name}", line, radius, _capsules(line, radius), str(p.resolve()),
+                  tuple(-offset))
+
+
+def _skeleton(pts: np.ndarray, pitch: float) -> np.ndarray:
+    """A centreline through voxel centres: mean position of each geodesic-distance level.
+
+    Hop distances on the voxel adjacency graph are measured from one end of the needle (the
+    voxel farthest from an arbitrary one, the usual double sweep).
+    """
+    adjacent = np.linalg.norm(pts[:, None] - pts[None], axis=2) <= pitch * 1.75
+
+    def hops(start: int) -> np.ndarray:
+        dist = np.full(len(pts), -1)
+        dist[start], frontier, level = 0, np.array([start]), 0
+        while frontier.size:
+            level += 1
+            nxt = np.flatnonzero(adjacent[frontier].any(0) & (dist < 0))
+            dist[nxt] = level
+            frontier = nxt
+        return dist
+
+    first = hops(0)
+    h = hops(int(np.argmax(first)))
+    h = np.where(h < 0, h.max() + 1, h)  # disconnected crumbs go to the end
+    levels = np.unique(h)
+    return np.array([pts[h == k].mean(0) for k in levels])
+
+
+def _smooth(pts: np.ndarray, window: int = 5) -> np.ndarray:
+    if len(pts) <= window:
+        return pts
+    kernel = np.ones(window) / window
+    inner = np.stack([np.convolve(pts[:, k], kernel, mode="valid") for k in range(3)], 1)
+    return np.concatenate([pts[:1], inner, pts[-1:]])
+
+
+def _resample(pts: np.ndarray, n: int) -> np.ndarray:
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    si = np.linspace(0, s[-1], n)
+    return np.stack([np.interp(si, s, pts[:, k]) for k in range(3)], 1)
+
+
+def make_needle(spec: str | os.PathLike) -> Needle:
+    """A needle from a variant name or a mesh path."""
+    if isinstance(spec, str) and spec in NAMED:
+        return named_needle(spec)
+    if isinstance(spec, (str, os.PathLike)) and Path(spec).suffix:
+        return mesh_needle(spec)
+    raise ValueError(
+        f"unknown needle {spec!r}; choose one of {', '.join(NAMED)}, 'random', or a mesh path"
+    )

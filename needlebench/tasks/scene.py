@@ -1,0 +1,292 @@
+"""The PyBullet world: plane, gripper, needle and the grasp constraint.
+
+Bullet is unstable at millimetre scale, so the world is simulated with ``SIM_PER_MM`` simulator
+units per millimetre; every public number in this module's API is in millimetres and radians.
+Each :class:`Scene` owns its own ``DIRECT`` client and passes ``physicsClientId`` on every call,
+so several scenes live side by side in one process.
+
+Gripper: a two-jaw tool tip resembling a dVRK PSM. Its pose (tip position and yaw about the
+vertical) is kinematic; the two jaws are position-controlled revolute joints, each 10 mm long,
+opening to 45° in all. The *tip* is the point between the jaw tips; the jaws open along the
+gripper's local x axis.
+
+Grasping: when the jaw is commanded closed and both jaws touch the needle, the needle is
+attached with a fixed constraint; opening the jaw releases it. The jaws do not collide with the
+plane, so closing on the plane or on air grasps nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+from .needles import Needle
+
+SIM_PER_MM = 0.1  # simulator units per millimetre
+TIME_STEP = 1.0 / 240.0
+SUBSTEPS = 8  # physics steps per environment step
+GRAVITY_MM = -9810.0  # mm / s^2
+
+JAW_LENGTH_MM = 10.0
+JAW_OPEN_RAD = np.radians(22.5)  # each jaw; 45° between them
+_JAW_THICK, _JAW_DEPTH = 1.0, 2.0  # mm, along the opening direction / the hinge axis
+_GRASP_TOLERANCE_MM = 0.1
+
+RED, GREEN, BLUE = (1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (0.0, 0.0, 1.0, 1.0)
+
+
+def _s(v):
+    """Millimetres (scalar or sequence) to simulator units."""
+    return np.asarray(v, dtype=float) * SIM_PER_MM
+
+
+def yaw_quat(yaw: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2)))
+
+
+class Scene:
+    """A plane, a gripper and (after :meth:`place_needle`) a needle in one physics client."""
+
+    def __init__(self) -> None:
+        self.cid = p.connect(p.DIRECT)
+        cid = self.cid
+        p.setGravity(0, 0, GRAVITY_MM * SIM_PER_MM, physicsClientId=cid)
+        p.setTimeStep(TIME_STEP, physicsClientId=cid)
+        p.setPhysicsEngineParameter(
+            numSolverIterations=50, deterministicOverlappingPairs=1, physicsClientId=cid
+        )
+        half = _s([100.0, 100.0, 1.0])
+        self.plane = p.createMultiBody(
+            0,
+            p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid),
+            p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=RED, physicsClientId=cid),
+            basePosition=(0, 0, -half[2]),
+            physicsClientId=cid,
+        )
+        p.changeDynamics(self.plane, -1, lateralFriction=0.8, physicsClientId=cid)
+        self.gripper = self._build_gripper()
+        self.jaws = (0, 1)
+        for link in (-1, *self.jaws):
+            p.setCollisionFilterPair(self.gripper, self.plane, link, -1, 0, physicsClientId=cid)
+        self.needle_body: int | None = None
+        self.needle: Needle | None = None
+        self._needle_shapes: dict[str, tuple[int, int]] = {}
+        self._grasp: int | None = None
+        self.tip = np.zeros(3)
+        self.yaw = 0.0
+        self.jaw_closed = False
+
+    # ------------------------------------------------------------ construction
+
+    def _build_gripper(self) -> int:
+        cid = self.cid
+        jaw_half = _s([_JAW_THICK / 2, _JAW_DEPTH / 2, JAW_LENGTH_MM / 2])
+        wrist_half = _s([2.0, 1.5, 2.0])
+        hinge_z = _s(JAW_LENGTH_MM)
+        wrist_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=wrist_half, physicsClientId=cid)
+        base_vis = p.createVisualShapeArray(
+            shapeTypes=[p.GEOM_BOX, p.GEOM_CYLINDER],
+            halfExtents=[wrist_half, [0, 0, 0]],
+            radii=[0, _s(2.0)],
+            lengths=[0, _s(30.0)],
+            rgbaColors=[BLUE, BLUE],
+            visualFramePositions=[[0, 0, 0], list(_s([0, 0, 15.0]) + [0, 0, wrist_half[2]])],
+            physicsClientId=cid,
+        )
+        jaw_col, jaw_vis = [], []
+        for side in (1, -1):
+            # Jaw box hangs below its hinge, offset to its side of the closing plane.
+            frame = [side * jaw_half[0], 0, -jaw_half[2]]
+            jaw_col.append(p.createCollisionShape(
+                p.GEOM_BOX, halfExtents=jaw_half, collisionFramePosition=frame, physicsClientId=cid
+            ))
+            jaw_vis.append(p.createVisualShape(
+                p.GEOM_BOX, halfExtents=jaw_half, visualFramePosition=frame, rgbaColor=BLUE,
+                physicsClientId=cid,
+            ))
+        body = p.createMultiBody(
+            baseMass=0,
+            baseCollisionShapeIndex=wrist_col,
+            baseVisualShapeIndex=base_vis,
+            basePosition=[0, 0, hinge_z + wrist_half[2]],
+            baseInertialFramePosition=[0, 0, 0],
+            linkMasses=[0.05, 0.05],
+            linkCollisionShapeIndices=jaw_col,
+            linkVisualShapeIndices=jaw_vis,
+            linkPositions=[[0, 0, -wrist_half[2]]] * 2,
+            linkOrientations=[[0, 0, 0, 1]] * 2,
+            linkInertialFramePositions=[[0, 0, -jaw_half[2]]] * 2,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2,
+            linkParentIndices=[0, 0],
+            linkJointTypes=[p.JOINT_REVOLUTE] * 2,
+            linkJointAxis=[[0, -1, 0], [0, 1, 0]],
+            physicsClientId=cid,
+        )
+        for j in (0, 1):
+            p.changeDynamics(body, j, lateralFriction=1.5, physicsClientId=cid)
+        self._wrist_above_tip = hinge_z + wrist_half[2]
+        return body
+
+    def _needle_shapes_for(self, needle: Needle) -> tuple[int, int]:
+        key = needle.mesh_path or repr(needle.pieces)
+        if key in self._needle_shapes:
+            return self._needle_shapes[key]
+        cid = self.cid
+        kinds = [p.GEOM_CAPSULE if pc.kind == "capsule" else p.GEOM_SPHERE for pc in needle.pieces]
+        col = p.createCollisionShapeArray(
+            shapeTypes=kinds,
+            radii=[_s(pc.radius) for pc in needle.pieces],
+            lengths=[_s(pc.length) for pc in needle.pieces],
+            collisionFramePositions=[_s(pc.position) for pc in needle.pieces],
+            collisionFrameOrientations=[pc.quaternion for pc in needle.pieces],
+            physicsClientId=cid,
+        )
+        if needle.mesh_path:
+            vis = p.createVisualShape(
+                p.GEOM_MESH, fileName=needle.mesh_path, meshScale=[SIM_PER_MM] * 3,
+                visualFramePosition=_s(needle.mesh_offset), rgbaColor=GREEN, physicsClientId=cid,
+            )
+        else:
+            vis = p.createVisualShapeArray(
+                shapeTypes=kinds,
+                radii=[_s(pc.radius) for pc in needle.pieces],
+                lengths=[_s(pc.length) for pc in needle.pieces],
+                visualFramePositions=[_s(pc.position) for pc in needle.pieces],
+                visualFrameOrientations=[pc.quaternion for pc in needle.pieces],
+                rgbaColors=[GREEN] * len(kinds),
+                physicsClientId=cid,
+            )
+        if len(self._needle_shapes) < 8:  # the random task makes a new needle every episode
+            self._needle_shapes[key] = (col, vis)
+        return col, vis
+
+    # ------------------------------------------------------------ episode setup
+
+    def place_needle(self, needle: Needle, xy: np.ndarray, yaw: float) -> None:
+        """(Re)create the needle body resting flat at ``xy`` (mm) with ``yaw`` (rad).
+
+        The body is rebuilt every episode so Bullet keeps no contact cache across episodes,
+        which makes an episode depend on its seed alone.
+        """
+        cid = self.cid
+        self.release()
+        if self.needle_body is not None:
+            p.removeBody(self.needle_body, physicsClientId=cid)
+        col, vis = self._needle_shapes_for(needle)
+        self.needle = needle
+        self.needle_body = p.createMultiBody(
+            baseMass=0.01,
+            baseCollisionShapeIndex=col,
+            baseVisualShapeIndex=vis,
+            basePosition=_s([xy[0], xy[1], needle.wire_radius]),
+            baseOrientation=yaw_quat(yaw),
+            physicsClientId=cid,
+        )
+        p.changeDynamics(
+            self.needle_body, -1, lateralFriction=0.8, spinningFriction=0.001,
+            rollingFriction=0.0, linearDamping=0.5, angularDamping=0.5, physicsClientId=cid,
+        )
+
+    def place_gripper(self, tip: np.ndarray, yaw: float, jaw_closed: bool = False) -> None:
+        self.tip = np.asarray(tip, dtype=float).copy()
+        self.yaw = float(yaw)
+        self.jaw_closed = jaw_closed
+        self._set_base(self.tip, self.yaw)
+        angle = 0.0 if jaw_closed else JAW_OPEN_RAD
+        for j in self.jaws:
+            p.resetJointState(self.gripper, j, angle, 0.0, physicsClientId=self.cid)
+        self._drive_jaws()
+
+    # ------------------------------------------------------------ control
+
+    def _set_base(self, tip: np.ndarray, yaw: float) -> None:
+        pos = _s(tip) + [0, 0, self._wrist_above_tip]
+        p.resetBasePositionAndOrientation(self.gripper, pos, yaw_quat(yaw), physicsClientId=self.cid)
+
+    def _drive_jaws(self) -> None:
+        target = 0.0 if self.jaw_closed else JAW_OPEN_RAD
+        for j in self.jaws:
+            p.setJointMotorControl2(
+                self.gripper, j, p.POSITION_CONTROL, targetPosition=target, force=200.0, positionGain=0.6,
+                maxVelocity=15.0, physicsClientId=self.cid,
+            )
+
+    def set_jaw(self, closed: bool) -> None:
+        self.jaw_closed = bool(closed)
+        if not closed:
+            self.release()
+        self._drive_jaws()
+
+    def move(self, tip: np.ndarray, yaw: float) -> None:
+        """Drive the tip to ``tip``/``yaw`` over one environment step, then try to grasp."""
+        start, start_yaw = self.tip, self.yaw
+        tip = np.asarray(tip, dtype=float)
+        for k in range(1, SUBSTEPS + 1):
+            f = min(1.0, 2 * k / SUBSTEPS)  # arrive half-way through, then settle
+            self._set_base(start + f * (tip - start), start_yaw + f * (yaw - start_yaw))
+            p.stepSimulation(physicsClientId=self.cid)
+        self.tip, self.yaw = tip.copy(), float(yaw)
+        if self.jaw_closed and self._grasp is None and self._both_jaws_touch():
+            self._attach()
+
+    def _both_jaws_touch(self) -> bool:
+        if self.needle_body is None:
+            return False
+        d = _s(_GRASP_TOLERANCE_MM)
+        return all(
+            p.getClosestPoints(self.gripper, self.needle_body, d, linkIndexA=j,
+                               physicsClientId=self.cid)
+            for j in self.jaws
+        )
+
+    def _attach(self) -> None:
+        cid = self.cid
+        gpos, gorn = p.getBasePositionAndOrientation(self.gripper, physicsClientId=cid)
+        npos, norn = p.getBasePositionAndOrientation(self.needle_body, physicsClientId=cid)
+        inv_pos, inv_orn = p.invertTransform(gpos, gorn)
+        rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, npos, norn)
+        self._grasp = p.createConstraint(
+            self.gripper, -1, self.needle_body, -1, p.JOINT_FIXED, [0, 0, 0],
+            parentFramePosition=rel_pos, childFramePosition=[0, 0, 0],
+            parentFrameOrientation=rel_orn, physicsClientId=cid,
+        )
+        p.changeConstraint(self._grasp, maxForce=50.0, physicsClientId=cid)
+        self._needle_collides(False)
+
+    def release(self) -> None:
+        if self._grasp is not None:
+            p.removeConstraint(self._grasp, physicsClientId=self.cid)
+            self._grasp = None
+            self._needle_collides(True)
+
+    def _needle_collides(self, enable: bool) -> None:
+        for link in (-1, *self.jaws):
+            p.setCollisionFilterPair(
+                self.gripper, self.needle_body, link, -1, int(enable), physicsClientId=self.cid
+            )
+
+    # ------------------------------------------------------------ read-out
+
+    @property
+    def grasped(self) -> bool:
+        return self._grasp is not None
+
+    def needle_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Needle frame position (mm) and quaternion (x, y, z, w)."""
+        pos, orn = p.getBasePositionAndOrientation(self.needle_body, physicsClientId=self.cid)
+        return np.asarray(pos) / SIM_PER_MM, np.asarray(orn)
+
+    def needle_world(self) -> tuple[np.ndarray, np.ndarray]:
+        """The needle's centreline points (mm) and unit tangents, in the world frame."""
+        pos, orn = self.needle_pose()
+        rot = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return self.needle.centreline @ rot.T + pos, self.needle.tangents @ rot.T
+
+    def jaw_angles(self) -> tuple[float, float]:
+        states = p.getJointStates(self.gripper, list(self.jaws), physicsClientId=self.cid)
+        return states[0][0], states[1][0]
+
+    def close(self) -> None:
+        if self.cid is not None and p.isConnected(physicsClientId=self.cid):
+            p.disconnect(physicsClientId=self.cid)
+        self.cid = None

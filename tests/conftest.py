@@ -1,0 +1,36 @@
+import os
+
+import pytest
+
+os.environ.setdefault("NEEDLEBENCH_CACHE", os.path.join(os.path.dirname(__file__), "..", ".cache"))
+
+
+def run_episode(env, policy, seed):
+    """Roll out ``policy(obs) -> action``; returns (observations, rewards, infos)."""
+    obs, info = env.reset(seed=seed)
+    observations, rewards, infos = [obs], [], [info]
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        observations.append(obs)
+        rewards.append(reward)
+        infos.append(info)
+        if terminated or truncated:
+            return observations, rewards, infos
+
+
+@pytest.fixture
+def make_env():
+    import gymnasium as gym
+
+    import needlebench  # noqa: F401
+
+    envs = []
+
+    def factory(task="NeedlePick-v0", **kwargs):
+        env = gym.make(task, **kwargs)
+        envs.append(env)
+        return env
+
+    yield factory
+    for env in envs:
+        env.close()

@@ -1,0 +1,41 @@
+import numpy as np
+import pytest
+
+from needlebench.agents.scripted import ScriptedAgent, plan
+
+from conftest import run_episode
+
+
+@pytest.mark.parametrize("task, floor", [
+    ("NeedlePick-Standard-v0", 0.95),
+    ("NeedlePick-Small-v0", 0.90),
+    ("NeedlePick-Large-v0", 0.90),
+    ("NeedlePick-Irregular1-v0", 0.90),
+    ("NeedlePick-Irregular2-v0", 0.90),
+    ("NeedlePick-Random-v0", 0.90),
+])
+def test_scripted_demonstrator_success(make_env, task, floor):
+    env = make_env(task)
+    agent = ScriptedAgent(env)
+    lengths = []
+    for seed in range(100):
+        _, rewards, infos = run_episode(env, agent.act, seed=1000 + seed)
+        if infos[-1]["is_success"]:
+            lengths.append(len(rewards))
+    assert len(lengths) / 100 >= floor
+    assert np.median(lengths) <= 30
+
+
+def test_plan_phases():
+    arc = np.linspace(0, 10, 11)
+    points = np.stack([np.linspace(-5, 5, 11), np.zeros(11), np.full(11, 0.5)], 1)
+    tangents = np.tile([1.0, 0.0, 0.0], (11, 1))
+    args = (points, tangents, arc, 0.5)
+    assert plan(np.array([0, 0, 8.0]), 0.0, False, True, *args) == 5  # grasped: lift
+    assert plan(np.array([0, 0, 0.2]), np.pi / 2, True, False, *args) == 8  # missed: open
+    # Wire along x needs jaws opening along y: yaw 90° from 0° means rotating (yaw+).
+    assert plan(np.array([0, 0, 10.0]), 0.0, False, False, *args) in (6, 7)
+    assert plan(np.array([0, 0, 10.0]), np.pi / 2, False, False, *args) == 4  # aligned: descend
+    assert plan(np.array([0, 0, 0.2]), np.pi / 2, False, False, *args) == 8  # at the bottom: close
+    assert plan(np.array([0, 6.0, 10.0]), np.pi / 2, False, False, *args) == 2  # y−
+    assert plan(np.array([0, 6.0, 1.0]), np.pi / 2, False, False, *args) == 5  # too low to move
