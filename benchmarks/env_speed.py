@@ -1,0 +1,62 @@
+"""Environment speed on one core: steps/s and reset time per observation mode.
+
+    python benchmarks/env_speed.py [--steps N]
+
+Random actions; an episode that ends is reset (its reset time is counted in the steps/s).
+Pinned to one CPU core so the numbers compare across machines with more cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import needlebench  # noqa: F401
+
+CASES = [
+    ("state", {"obs_mode": "state"}, 1.0),
+    ("rgbd 128x128", {"obs_mode": "rgbd", "image_size": 128}, 0.2),
+    ("rgbd 600x600", {"obs_mode": "rgbd", "image_size": 600}, 0.02),
+]
+
+
+def measure(kwargs: dict, steps: int, task: str = "NeedlePick-Standard-v0") -> tuple[float, float]:
+    env = gym.make(task, **kwargs)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(int(rng.integers(9)))
+        if terminated or truncated:
+            env.reset()
+    steps_per_s = steps / (time.perf_counter() - t0)
+    n_resets = max(10, steps // 50)
+    t0 = time.perf_counter()
+    for i in range(n_resets):
+        env.reset(seed=i)
+    reset_ms = (time.perf_counter() - t0) / n_resets * 1e3
+    env.close()
+    return steps_per_s, reset_ms
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=5000, help="state-mode steps (others scaled)")
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    print(f"{'obs_mode':14s} {'steps/s':>9s} {'reset ms':>9s}")
+    results = {}
+    for name, kwargs, frac in CASES:
+        sps, reset = measure(kwargs, max(20, int(args.steps * frac)))
+        results[name] = sps
+        print(f"{name:14s} {sps:9.0f} {reset:9.2f}")
+    print(f"ratio state / rgbd 600x600: {results['state'] / results['rgbd 600x600']:.0f}x")
+
+
+if __name__ == "__main__":
+    main()
