@@ -31,7 +31,7 @@ def _render(args: argparse.Namespace) -> int:
         raise SystemExit(f"needlebench render: --out must end in .gif or .png, got {args.out!r}")
     if not out.parent.exists():
         raise SystemExit(f"needlebench render: directory {str(out.parent)!r} does not exist")
-    summary = render_episode(args.task, out, seed=args.seed, size=args.size)
+    summary = render_episode(args.task, out, seed=args.seed, size=args.size, obs_mode=args.obs_mode)
     print(summary)
     return 0
 
@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="episode.gif", help="a .gif (animation) or .png (key frames)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--size", type=int, default=320, help="frame size in pixels")
+    r.add_argument("--obs-mode", choices=["rgb", "dsa"], default="rgb",
+                   help="rgb: the camera; dsa: RGB, depth and the three DSA channels side by side")
     r.set_defaults(func=_render)
     return parser
 

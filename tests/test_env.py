@@ -296,7 +296,7 @@ def test_bad_kwargs_name_the_value(kwargs, bad):
         NeedlePickEnv(**kwargs)
 
 
-@pytest.mark.parametrize("action", [9, -1, 1.5, "a", None, True, np.array([1, 2])])
+@pytest.mark.parametrize("action", [10, -1, 1.5, "a", None, True, np.array([1, 2])])
 def test_bad_actions_name_the_action(make_env, action):
     env = make_env()
     env.reset(seed=0)

@@ -58,11 +58,20 @@ class Camera:
             fov=FOV_DEG, aspect=1.0, nearVal=near, farVal=far, physicsClientId=cid
         )
 
-    def render(self, segmentation: bool = True) -> Frame:
-        scene, size = self.scene, self.size
+    def render(self, segmentation: bool = True, size: int | None = None,
+               box: tuple[float, float, float, float] | None = None) -> Frame:
+        """Render the full view, or only the sub-window ``box``, at ``size`` × ``size``.
+
+        ``box`` is ``(u0, v0, u1, v1)`` in normalised image coordinates (u along columns, v
+        along rows, both 0..1): an off-axis projection renders just that square of the full
+        view, so a zoom costs no more than a small frame. Pixels are sampled at their centres.
+        """
+        scene = self.scene
+        size = self.size if size is None else int(size)
+        projection = self._sub_window(box or (0.0, 0.0, 1.0, 1.0), size)
         flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
         _, _, rgba, zbuf, seg = p.getCameraImage(
-            size, size, self.view, self.projection, shadow=0, flags=flags,
+            size, size, self.view, projection, shadow=0, flags=flags,
             renderer=p.ER_TINY_RENDERER, physicsClientId=scene.cid,
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[..., :3]
@@ -72,8 +81,24 @@ class Camera:
         labels = np.zeros((size, size), dtype=np.uint8)
         if segmentation:
             ids = np.asarray(seg, dtype=np.int64).reshape(size, size)
-            labels[ids == scene.plane] = PLANE
+            labels[ids == scene.plane_visual] = PLANE
             labels[ids == scene.gripper] = GRIPPER
             if scene.needle_body is not None:
                 labels[ids == scene.needle_body] = NEEDLE
         return Frame(rgb, depth.astype(np.float32), labels)
+
+    def _sub_window(self, box: tuple[float, float, float, float], size: int) -> tuple[float, ...]:
+        # TinyRenderer samples column i at the pixel's left edge and row i at its lower edge;
+        # shifting the window by half a pixel puts every sample at its pixel's centre, so
+        # renders of any size and sub-window line up with each other.
+        half = (box[2] - box[0]) / (2 * size)
+        u0, v0, u1, v1 = box[0] + half, box[1] - half, box[2] + half, box[3] - half
+        x0, x1, y0, y1 = 2 * u0 - 1, 2 * u1 - 1, 1 - 2 * v1, 1 - 2 * v0
+        window = np.array([
+            [2 / (x1 - x0), 0, 0, -(x1 + x0) / (x1 - x0)],
+            [0, 2 / (y1 - y0), 0, -(y1 + y0) / (y1 - y0)],
+            [0, 0, 1, 0],
+            [0, 0, 0, 1],
+        ])
+        full = np.asarray(self.projection).reshape(4, 4).T  # PyBullet stores column-major
+        return tuple((window @ full).T.ravel())

@@ -3,8 +3,9 @@
 Every public quantity is in millimetres and radians (the simulator runs at a scaled world).
 
 **Actions** ``Discrete(9)``: 0 x−, 1 x+, 2 y−, 3 y+, 4 z−, 5 z+ (2 mm each), 6 yaw−, 7 yaw+
-(10° each), 8 toggle the jaw. An internal idle action (:data:`IDLE`) replaces moves that would
-leave the workspace; wrappers such as the Virtual Clutch use it too.
+(10° each), 8 toggle the jaw. ``step`` also takes the internal idle action :data:`IDLE` (9),
+outside the action space: it replaces moves that would leave the workspace, and the Virtual
+Clutch sends it.
 
 **Observations** (``obs_mode``):
 
@@ -14,6 +15,13 @@ leave the workspace; wrappers such as the Virtual Clutch use it too.
   ``(S, S)`` float32 (noise-free metric depth), ``segmentation`` ``(S, S)`` uint8 labels
   (0 background, 1 plane, 2 needle, 3 gripper), ``gripper_state`` ``Discrete(2)`` (1 = jaw
   closed) and ``fsm_state`` ``Discrete(4)``. ``S`` is ``image_size`` (600).
+- ``"dsa"``: ``Box(0, 255, (64, 64, 3), uint8)``, Dynamic Spotlight Adaptation
+  (:mod:`needlebench.tasks.dsa`) from the noisy depth; ``dsa_renderer="fast"`` (default,
+  off-axis zoom render) or ``"exact"`` (segment and crop the full ``S`` × ``S`` frame);
+  ``zoom_margin`` (0.3) and ``mask_source`` (``"color"`` or ``"sim"``) as in the paper.
+- ``"mixed"``: ``Dict`` with ``image`` ``(64, 64, 3)`` uint8 (the DreamerV2 baseline's mixed
+  red/blue, blue, depth image) and the two scalars. ``"fast"`` renders it at 64 × 64,
+  ``"exact"`` area-resizes the full frame.
 
 **Rewards and termination**: the task FSM (:mod:`needlebench.tasks.fsm`): success +1 and
 ``terminated``; timeout at step 100 −0.1 and ``truncated``; out of workspace −0.01; else −0.001.
@@ -35,7 +43,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import fsm
+from . import dsa, fsm
 from .camera import CLIP_MM, Camera, depth_to_uint8
 from .needles import Needle, make_needle, sample_needle
 from .scene import Scene
@@ -70,7 +78,8 @@ STATE_FIELDS = {
     "lift_mm": (-20, 60), "fsm_state": (0, 3), "time_fraction": (0, 1),
 }
 _STATE_LOW, _STATE_HIGH = np.array(list(STATE_FIELDS.values()), dtype=np.float32).T
-OBS_MODES = ("state", "rgbd")
+OBS_MODES = ("state", "rgbd", "dsa", "mixed")
+DSA_RENDERERS = ("fast", "exact")
 
 
 class NeedlePickEnv(gym.Env):
@@ -84,9 +93,18 @@ class NeedlePickEnv(gym.Env):
         image_size: int = 600,
         render_mode: str | None = None,
         horizon: int = fsm.HORIZON,
+        dsa_renderer: str = "fast",
+        zoom_margin: float = dsa.ZOOM_MARGIN,
+        mask_source: str = "color",
     ) -> None:
         if obs_mode not in OBS_MODES:
             raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {', '.join(OBS_MODES)}")
+        if dsa_renderer not in DSA_RENDERERS:
+            raise ValueError(f"unknown dsa_renderer {dsa_renderer!r}; choose 'fast' or 'exact'")
+        if mask_source not in dsa.MASK_SOURCES:
+            raise ValueError(f"unknown mask_source {mask_source!r}; choose 'color' or 'sim'")
+        if not (isinstance(zoom_margin, (int, float)) and 0.0 <= zoom_margin <= 5.0):
+            raise ValueError(f"zoom_margin must be a number in [0, 5], got {zoom_margin!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
         if not (isinstance(depth_noise, (int, float)) and 0.0 <= depth_noise <= 1.0):
@@ -102,10 +120,18 @@ class NeedlePickEnv(gym.Env):
         self.image_size = int(image_size)
         self.render_mode = render_mode
         self.horizon = int(horizon)
+        self.dsa_renderer, self.zoom_margin, self.mask_source = dsa_renderer, zoom_margin, mask_source
 
         self.action_space = spaces.Discrete(N_ACTIONS)
+        scalars = {"gripper_state": spaces.Discrete(2),
+                   "fsm_state": spaces.Discrete(len(fsm.FSMState))}
         if obs_mode == "state":
             self.observation_space = spaces.Box(_STATE_LOW, _STATE_HIGH, dtype=np.float32)
+        elif obs_mode == "dsa":
+            self.observation_space = spaces.Box(0, 255, (dsa.OUT, dsa.OUT, 3), np.uint8)
+        elif obs_mode == "mixed":
+            self.observation_space = spaces.Dict(
+                {"image": spaces.Box(0, 255, (dsa.OUT, dsa.OUT, 3), np.uint8), **scalars})
         else:
             s = self.image_size
             self.observation_space = spaces.Dict({
@@ -113,11 +139,11 @@ class NeedlePickEnv(gym.Env):
                 "depth": spaces.Box(0, 255, (s, s, 1), np.uint8),
                 "depth_mm": spaces.Box(0.0, CLIP_MM[1], (s, s), np.float32),
                 "segmentation": spaces.Box(0, 3, (s, s), np.uint8),
-                "gripper_state": spaces.Discrete(2),
-                "fsm_state": spaces.Discrete(len(fsm.FSMState)),
+                **scalars,
             })
         self.scene = Scene()
         self.camera = Camera(self.scene, self.image_size)
+        self.spotlight = dsa.FastSpotlight(self.camera, zoom_margin, mask_source)
         self._t = 0
         self._needle_z0 = 0.0
         self._fsm_state = fsm.FSMState.IN_PROGRESS
@@ -191,8 +217,9 @@ class NeedlePickEnv(gym.Env):
                 f"invalid action {action!r}: expected an integer in 0..{N_ACTIONS - 1}"
             )
         a = int(arr.reshape(()))
-        if not 0 <= a < N_ACTIONS:
-            raise ValueError(f"invalid action {a}: expected an integer in 0..{N_ACTIONS - 1}")
+        if not 0 <= a <= IDLE:
+            raise ValueError(f"invalid action {a}: expected an integer in 0..{N_ACTIONS - 1} "
+                             f"(or the internal idle action {IDLE})")
         return a
 
     def in_workspace(self, tip: np.ndarray) -> bool:
@@ -217,22 +244,34 @@ class NeedlePickEnv(gym.Env):
 
     # ------------------------------------------------------------ observations
 
+    def _noisy(self, depth: np.ndarray) -> np.ndarray:
+        """Depth noise 255·η·N(0, 1) on a uint8 depth image, clipped (identity for η = 0)."""
+        if self.depth_noise == 0:
+            return depth
+        noise = self._noise_rng.standard_normal(depth.shape) * (255.0 * self.depth_noise)
+        return np.clip(np.rint(depth + noise), 0, 255).astype(np.uint8)
+
     def _observe(self):
-        if self.obs_mode == "state":
+        mode, fast = self.obs_mode, self.dsa_renderer == "fast"
+        if mode == "state":
             return self.state_vector()
-        frame = self.camera.render()
-        depth = depth_to_uint8(frame.depth_mm)
-        if self.depth_noise > 0:
-            noise = self._noise_rng.standard_normal(depth.shape) * (255.0 * self.depth_noise)
-            depth = np.clip(np.rint(depth + noise), 0, 255).astype(np.uint8)
-        return {
-            "rgb": frame.rgb,
-            "depth": depth[..., None],
-            "depth_mm": frame.depth_mm,
-            "segmentation": frame.segmentation,
-            "gripper_state": np.int64(self.scene.jaw_closed),
-            "fsm_state": np.int64(self._fsm_state),
-        }
+        jaw, state = self.scene.jaw_closed, int(self._fsm_state)
+        scalars = {"gripper_state": np.int64(jaw), "fsm_state": np.int64(state)}
+        if mode == "dsa" and fast:
+            return self.spotlight(self._noisy, jaw, state)
+        if mode == "mixed" and fast:
+            frame = self.camera.render(segmentation=False, size=dsa.OUT)
+            return {"image": dsa.mixed_image(frame.rgb, self._noisy(depth_to_uint8(frame.depth_mm))),
+                    **scalars}
+        frame = self.camera.render(segmentation=mode == "rgbd" or self.mask_source == "sim")
+        depth = self._noisy(depth_to_uint8(frame.depth_mm))
+        if mode == "dsa":
+            return dsa.dsa_exact(frame.rgb, depth, frame.segmentation, jaw, state,
+                                 self.zoom_margin, self.mask_source)
+        if mode == "mixed":
+            return {"image": dsa.mixed_image(frame.rgb, depth), **scalars}
+        return {"rgb": frame.rgb, "depth": depth[..., None], "depth_mm": frame.depth_mm,
+                "segmentation": frame.segmentation, **scalars}
 
     def state_vector(self) -> np.ndarray:
         """The privileged state (fields :data:`STATE_FIELDS`), whatever ``obs_mode`` is."""

@@ -56,13 +56,22 @@ class Scene:
             numSolverIterations=50, deterministicOverlappingPairs=1, physicsClientId=cid
         )
         half = _s([100.0, 100.0, 1.0])
+        # A body without a visual shape is drawn from its collision shape, so the collision
+        # plane carries a tiny visual far below the scene instead.
+        hidden = p.createVisualShape(p.GEOM_SPHERE, radius=1e-3, visualFramePosition=(0, 0, -50),
+                                     rgbaColor=RED, physicsClientId=cid)
         self.plane = p.createMultiBody(
-            0,
-            p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid),
-            p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=RED, physicsClientId=cid),
-            basePosition=(0, 0, -half[2]),
-            physicsClientId=cid,
+            0, p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid), hidden,
+            basePosition=(0, 0, -half[2]), physicsClientId=cid,
         )
+        # The plane's look is a separate body without collision, so renderers that do not need
+        # the background (the fast spotlight) can move it out of view without touching physics.
+        self.plane_visual = p.createMultiBody(
+            0, -1, p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=RED,
+                                       physicsClientId=cid),
+            basePosition=(0, 0, -half[2]), physicsClientId=cid,
+        )
+        self._plane_z = -half[2]
         p.changeDynamics(self.plane, -1, lateralFriction=0.8, physicsClientId=cid)
         self.gripper = self._build_gripper()
         self.jaws = (0, 1)
@@ -264,6 +273,12 @@ class Scene:
             p.setCollisionFilterPair(
                 self.gripper, self.needle_body, link, -1, int(enable), physicsClientId=self.cid
             )
+
+    def show_plane(self, visible: bool) -> None:
+        """Show or hide the plane in renders (physics is unaffected)."""
+        z = self._plane_z if visible else -1e4
+        p.resetBasePositionAndOrientation(self.plane_visual, (0, 0, z), (0, 0, 0, 1),
+                                          physicsClientId=self.cid)
 
     # ------------------------------------------------------------ read-out
 
