@@ -20,6 +20,7 @@ import numpy as np
 
 from ..tasks.needle_pick import STEP_MM, STEP_YAW, TOGGLE, WORKSPACE_MM
 from ..tasks.scene import JAW_LENGTH_MM, JAW_OPEN_RAD
+from .base import Agent
 
 X_MINUS, X_PLUS, Y_MINUS, Y_PLUS, Z_MINUS, Z_PLUS, YAW_MINUS, YAW_PLUS = range(8)
 MAX_OFFSET_MM = 1.2
@@ -75,16 +76,18 @@ def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
     return TOGGLE
 
 
-class ScriptedAgent:
+class ScriptedAgent(Agent):
     """Demonstrator bound to one environment (it reads the privileged state, not ``obs``)."""
 
     name = "scripted"
+    obs_mode = "state"
 
-    def __init__(self, env) -> None:
+    def __init__(self, env=None, seed: int = 0) -> None:
+        super().__init__(seed)
         self.env = env
 
-    def reset(self) -> None:
-        """Stateless: nothing to reset."""
+    def bind(self, env) -> None:
+        self.env = env
 
     def act(self, obs=None) -> int:
         scene = self.env.unwrapped.scene

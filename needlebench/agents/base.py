@@ -1,0 +1,87 @@
+"""The agent interface and the agent registry.
+
+Every agent implements :class:`Agent`, so protocols never special-case one: ``act`` (greedy,
+for evaluation), ``reset`` (at every episode start), ``train`` (the agent owns its loop and
+calls ``callback(env_steps)`` after every environment step, which is where the runner
+evaluates and checkpoints), ``save`` / ``load``. ``obs_mode`` and ``h_clutch`` tell the runner
+which observations and Virtual Clutch the agent's environments need.
+"""
+
+from __future__ import annotations
+
+import json
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+
+EnvFactory = Callable[[], gym.Env]
+Callback = Callable[[int], object]
+
+
+class Agent(ABC):
+    name: str = "agent"
+    obs_mode: str = "state"
+    h_clutch: int = 0
+    preset: str = "default"
+
+    def __init__(self, seed: int = 0) -> None:
+        self.seed = seed
+
+    @abstractmethod
+    def act(self, obs: Any) -> int:
+        """The greedy action for ``obs`` (evaluation)."""
+
+    def reset(self) -> None:
+        """Called at every episode start (recurrent agents clear their state)."""
+
+    def bind(self, env: gym.Env) -> None:
+        """Called with each environment the agent will act in (the scripted agent reads it)."""
+
+    def train(self, make_env: EnvFactory, steps: int, callback: Callback, run_dir: Path,
+              start_step: int = 0, demo_steps: int = 0) -> None:
+        """Learn for ``steps`` environment steps; non-learning agents only count them."""
+        for t in range(start_step, steps):
+            callback(t + 1)
+
+    def config(self) -> dict:
+        return {}
+
+    def save(self, directory: Path) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        (directory / "agent.json").write_text(json.dumps({"agent": self.name,
+                                                         "config": self.config()}))
+
+    def load(self, directory: Path) -> None:
+        check_checkpoint(directory, self.name)
+
+
+def check_checkpoint(directory: Path, name: str) -> dict:
+    """The checkpoint's metadata, or a clear error if it is missing or of another agent."""
+    meta = Path(directory) / "agent.json"
+    if not meta.is_file():
+        raise ValueError(f"{str(directory)!r} is not a needlebench checkpoint (no agent.json)")
+    info = json.loads(meta.read_text())
+    if info.get("agent") != name:
+        raise ValueError(f"checkpoint {str(directory)!r} belongs to agent {info.get('agent')!r}, "
+                         f"not {name!r}")
+    return info
+
+
+AGENTS: dict[str, Callable[..., Agent]] = {}
+
+
+def register(name: str):
+    def deco(factory):
+        AGENTS[name] = factory
+        return factory
+    return deco
+
+
+def make_agent(name: str, **kwargs) -> Agent:
+    from . import _registry  # noqa: F401  (fills AGENTS)
+
+    if name not in AGENTS:
+        raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(sorted(AGENTS))}")
+    return AGENTS[name](**kwargs)

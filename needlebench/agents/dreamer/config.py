@@ -1,0 +1,85 @@
+"""DreamerfD / DreamerV2 hyperparameters: the paper's table and two CPU-sized presets."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class DreamerConfig:
+    # World model (DreamerV2 defaults; RSSM size from the paper's table).
+    deter: int = 512
+    stoch: int = 32
+    classes: int = 32
+    cnn_depth: int = 48
+    units: int = 400
+    layers: int = 4
+    # Losses.
+    kl_scale: float = 1.0  # β_kl
+    kl_balance: float = 0.8  # weight of the prior term
+    free_nats: float = 0.0
+    reward_scale: float = 1.0
+    discount: float = 0.999  # γ
+    lam: float = 0.95  # λ
+    # Behaviour.
+    horizon: int = 15  # H
+    reinforce: float = 1.0  # β_r (β_a in the table)
+    entropy: float = 2e-3  # β_e
+    bc: float = 1.0  # β_bc
+    slow_critic_every: int = 100
+    # Optimisation.
+    lr_model: float = 2e-4
+    lr_critic: float = 4e-5
+    lr_actor: float = 2e-5
+    adam_eps: float = 1e-5
+    weight_decay: float = 1e-6
+    grad_clip: float = 100.0
+    # Data.
+    batch: int = 70  # M
+    length: int = 10  # N
+    train_every: int = 50  # L_every
+    train_updates: int = 100  # K
+    pretrain_updates: int = 100  # L_pre
+    prefill_random: int = 0  # random-policy steps before learning (demos fill the buffer)
+    # DreamerfD switches.
+    demos: bool = True
+    obs: str = "dsa"  # "dsa" or "mixed" (mixed: image + scalars through an MLP)
+    h_clutch: int = 6
+    preset: str = "paper"
+
+    def replace(self, **changes) -> "DreamerConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
+
+
+PRESETS: dict[str, DreamerConfig] = {
+    "paper": DreamerConfig(),
+    # A 2-core CPU: smaller networks and batches, fewer updates per env step, and larger
+    # learning rates so that a 20k-step run learns something. Departs from the paper on purpose.
+    "small": DreamerConfig(
+        deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
+        batch=8, length=10, train_every=50, train_updates=10, pretrain_updates=200,
+        lr_model=3e-4, lr_critic=1e-4, lr_actor=1e-4, preset="small",
+    ),
+    # Tests: a few milliseconds per update.
+    "tiny": DreamerConfig(
+        deter=32, stoch=4, classes=4, cnn_depth=4, units=32, layers=1,
+        batch=4, length=5, horizon=3, train_every=10, train_updates=1, pretrain_updates=2,
+        lr_model=1e-3, lr_critic=1e-3, lr_actor=1e-3, preset="tiny",
+    ),
+}
+
+
+def preset(name: str) -> DreamerConfig:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
+    return PRESETS[name]

@@ -1,0 +1,61 @@
+"""Networks: image encoder/decoder, MLPs, and the categorical action head."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class ConvEncoder(nn.Module):
+    """Four convolutions, kernel 4, stride 2, depths d·(1, 2, 4, 8), ELU: 64×64×3 → vector."""
+
+    def __init__(self, depth: int, channels: int = 3) -> None:
+        super().__init__()
+        layers, c = [], channels
+        for k in (1, 2, 4, 8):
+            layers += [nn.Conv2d(c, depth * k, 4, 2), nn.ELU()]
+            c = depth * k
+        self.net = nn.Sequential(*layers, nn.Flatten())
+        self.out_dim = depth * 8 * 2 * 2
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        """``image``: (..., 64, 64, 3) in [−0.5, 0.5]."""
+        lead = image.shape[:-3]
+        x = image.reshape(-1, *image.shape[-3:]).permute(0, 3, 1, 2)
+        return self.net(x).reshape(*lead, -1)
+
+
+class ConvDecoder(nn.Module):
+    """Mirror of the encoder: feature → mean of a unit-variance Normal over the image."""
+
+    def __init__(self, feat: int, depth: int, channels: int = 3) -> None:
+        super().__init__()
+        self.depth = depth
+        self.fc = nn.Linear(feat, 32 * depth)
+        self.net = nn.Sequential(
+            nn.ConvTranspose2d(32 * depth, 4 * depth, 5, 2), nn.ELU(),
+            nn.ConvTranspose2d(4 * depth, 2 * depth, 5, 2), nn.ELU(),
+            nn.ConvTranspose2d(2 * depth, depth, 6, 2), nn.ELU(),
+            nn.ConvTranspose2d(depth, channels, 6, 2),
+        )
+
+    def forward(self, feat: torch.Tensor) -> torch.Tensor:
+        lead = feat.shape[:-1]
+        x = self.fc(feat).reshape(-1, 32 * self.depth, 1, 1)
+        return self.net(x).permute(0, 2, 3, 1).reshape(*lead, 64, 64, -1)
+
+
+class MLP(nn.Module):
+    """``layers`` × (Linear, LayerNorm, ELU), then a linear output."""
+
+    def __init__(self, inp: int, out: int, units: int, layers: int) -> None:
+        super().__init__()
+        mods, d = [], inp
+        for _ in range(layers):
+            mods += [nn.Linear(d, units), nn.LayerNorm(units), nn.ELU()]
+            d = units
+        mods.append(nn.Linear(d, out))
+        self.net = nn.Sequential(*mods)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)

@@ -1,0 +1,104 @@
+"""Replay: whole episodes, sampled as fixed-length chunks of the episode stream.
+
+Each step stores the observation, the action that *led to* it (``action``, 9 = idle, and
+``is_first`` steps carry no action), the reward received on arriving, and the flags
+``is_first`` / ``is_last`` / ``is_terminal``. A timeout sets ``is_last`` without
+``is_terminal``. Episodes are concatenated into one stream and chunks are cut from it, so a chunk
+may cross into the next episode (``is_first`` resets the model there) and short successful
+episodes are never dropped. Finished episodes are also written to ``directory`` as ``.npz`` so
+a run can resume.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+KEYS = ("image", "scalars", "action", "reward", "is_first", "is_last", "is_terminal")
+N_SCALARS = 1 + 4  # jaw closed, one-hot FSM state
+
+
+def observation_arrays(obs, mode: str) -> tuple[np.ndarray, np.ndarray]:
+    """(image uint8 64×64×3, scalars float32[5]) from a ``dsa`` or ``mixed`` observation."""
+    if mode == "mixed":
+        image, jaw, state = obs["image"], int(obs["gripper_state"]), int(obs["fsm_state"])
+    else:  # the DSA image carries the scalars in its reserved rows
+        image = obs
+        jaw, state = int(obs[0, 0, 0] > 127), int(round(obs[1, 0, 0] / 85))
+    scalars = np.zeros(N_SCALARS, np.float32)
+    scalars[0], scalars[1 + state] = jaw, 1.0
+    return np.asarray(image, np.uint8), scalars
+
+
+def make_step(obs, mode: str, action: int, reward: float, first: bool = False,
+              last: bool = False, terminal: bool = False) -> dict:
+    """One replay step: ``action`` is the executed action that led to ``obs`` (9 = idle)."""
+    image, scalars = observation_arrays(obs, mode)
+    return {"image": image, "scalars": scalars, "action": np.int64(action),
+            "reward": np.float32(reward), "is_first": bool(first), "is_last": bool(last),
+            "is_terminal": bool(terminal)}
+
+
+class Replay:
+    def __init__(self, directory: str | os.PathLike | None = None) -> None:
+        self.directory = Path(directory) if directory is not None else None
+        self.episodes: list[dict[str, np.ndarray]] = []
+        self._ends = np.zeros(0, dtype=np.int64)  # cumulative episode lengths
+        self._current: list[dict] = []
+        if self.directory is not None:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            for path in sorted(self.directory.glob("ep-*.npz")):
+                with np.load(path) as data:
+                    self._append({k: data[k] for k in KEYS}, save=False)
+
+    def __len__(self) -> int:
+        return int(self._ends[-1]) if len(self._ends) else 0
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.episodes)
+
+    def add(self, step: dict) -> None:
+        """Add one step; an ``is_last`` step finishes (and saves) the episode."""
+        self._current.append(step)
+        if step["is_last"]:
+            episode = {k: np.asarray([s[k] for s in self._current]) for k in KEYS}
+            self._current = []
+            self._append(episode)
+
+    def add_episode(self, episode: dict[str, np.ndarray], save: bool = True) -> None:
+        self._append({k: np.asarray(episode[k]) for k in KEYS}, save)
+
+    def _append(self, episode: dict[str, np.ndarray], save: bool = True) -> None:
+        n = len(episode["reward"])
+        if not episode["is_first"][0] or not episode["is_last"][-1]:
+            raise ValueError("an episode must start with is_first and end with is_last")
+        if save and self.directory is not None:
+            path = self.directory / f"ep-{len(self.episodes):06d}-{n}.npz"
+            tmp = path.with_suffix(".tmp.npz")
+            np.savez_compressed(tmp, **episode)
+            os.replace(tmp, path)
+        self.episodes.append(episode)
+        self._ends = np.append(self._ends, len(self) + n)
+
+    def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        total = len(self)
+        if total < length:
+            raise ValueError(f"replay holds {total} steps, fewer than one chunk of {length}")
+        starts = rng.integers(0, total - length + 1, size=batch)
+        out = {k: [] for k in KEYS}
+        for s in starts:
+            parts = {k: [] for k in KEYS}
+            pos, need = int(s), length
+            while need:
+                e = int(np.searchsorted(self._ends, pos, side="right"))
+                begin = pos - (int(self._ends[e - 1]) if e else 0)
+                take = min(need, len(self.episodes[e]["reward"]) - begin)
+                for k in KEYS:
+                    parts[k].append(self.episodes[e][k][begin:begin + take])
+                pos, need = pos + take, need - take
+            for k in KEYS:
+                out[k].append(np.concatenate(parts[k]))
+        return {k: np.stack(v) for k, v in out.items()}

@@ -1,0 +1,88 @@
+"""PPO baselines (Stable-Baselines3): ``ppo`` on the DSA image, ``ppo-state`` on the state.
+
+SB3 counts steps across its vectorised environments; the callback below forwards every
+environment step to the protocol's callback, so evaluations fall on exactly the protocol's
+marks (``n_envs`` divides every mark).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .base import Agent, Callback, EnvFactory, check_checkpoint
+
+PRESETS = {
+    "default": {"n_envs": 4, "n_steps": 256, "batch_size": 256, "n_epochs": 4,
+                "learning_rate": 3e-4, "gamma": 0.99, "ent_coef": 0.01},
+    "tiny": {"n_envs": 2, "n_steps": 32, "batch_size": 32, "n_epochs": 1,
+             "learning_rate": 3e-4, "gamma": 0.99, "ent_coef": 0.01},
+}
+
+
+class PPOAgent(Agent):
+    def __init__(self, name: str, obs_mode: str, seed: int = 0, preset: str = "default",
+                 device: str | None = None) -> None:
+        super().__init__(seed)
+        if preset not in PRESETS:
+            preset = "tiny" if preset == "tiny" else "default"
+        self.name, self.obs_mode, self.preset = name, obs_mode, preset
+        self.params = dict(PRESETS[preset])
+        self.device = device or "auto"
+        self.model = None
+
+    def config(self) -> dict:
+        return {"policy": self._policy_name, **self.params}
+
+    @property
+    def _policy_name(self) -> str:
+        return "CnnPolicy" if self.obs_mode == "dsa" else "MlpPolicy"
+
+    def _build(self, env) -> None:
+        from stable_baselines3 import PPO
+
+        p = {k: v for k, v in self.params.items() if k != "n_envs"}
+        self.model = PPO(self._policy_name, env, seed=self.seed, device=self.device, verbose=0,
+                         **p)
+
+    def act(self, obs) -> int:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return int(np.asarray(action).reshape(()))
+
+    def train(self, make_env: EnvFactory, steps: int, callback: Callback, run_dir: Path,
+              start_step: int = 0, demo_steps: int = 0) -> None:
+        from stable_baselines3.common.callbacks import BaseCallback
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        n = self.params["n_envs"]
+        venv = DummyVecEnv([make_env] * n)
+        venv.seed(self.seed)
+        if self.model is None:
+            self._build(venv)
+        else:
+            self.model.set_env(venv)
+        counted = [start_step]
+
+        class Forward(BaseCallback):
+            def _on_step(self) -> bool:
+                while counted[0] < min(start_step + self.model.num_timesteps - base, steps):
+                    counted[0] += 1
+                    callback(counted[0])
+                return counted[0] < steps
+
+        base = self.model.num_timesteps
+        self.model.learn(total_timesteps=steps - start_step, callback=Forward(),
+                         reset_num_timesteps=False, progress_bar=False)
+        venv.close()
+
+    def save(self, directory: Path) -> None:
+        super().save(directory)
+        if self.model is not None:
+            self.model.save(Path(directory) / "ppo.zip")
+
+    def load(self, directory: Path) -> None:
+        from stable_baselines3 import PPO
+
+        check_checkpoint(directory, self.name)
+        self.model = PPO.load(Path(directory) / "ppo.zip", device=self.device)

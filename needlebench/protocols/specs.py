@@ -1,0 +1,58 @@
+"""Protocols are data: one frozen dataclass instance per protocol id."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+TRANSFER_TASKS = tuple(f"NeedlePick-{n}-v0" for n in
+                       ("Standard", "Small", "Large", "Irregular1", "Irregular2"))
+ROBUSTNESS_TASKS = ("NeedlePick-Standard-v0", "NeedlePick-Standard-Noise10-v0",
+                    "NeedlePick-Standard-Noise50-v0")
+EVAL_SEED_BASE = 1_000_000  # evaluation episodes never share seeds with training
+
+
+@dataclass(frozen=True)
+class Protocol:
+    id: str
+    description: str
+    train_steps: int  # 0: evaluation of a trained checkpoint only
+    eval_every: int  # evaluate after every this many env steps (training protocols)
+    eval_episodes: int
+    demo_steps: int = 0  # demonstration steps prefilled for agents that use demos
+    eval_tasks: tuple[str, ...] = ()  # evaluation-only protocols: these tasks; else the train task
+
+    @property
+    def trains(self) -> bool:
+        return self.train_steps > 0
+
+    def eval_steps(self) -> list[int]:
+        """The env steps at which a training protocol evaluates."""
+        return list(range(self.eval_every, self.train_steps + 1, self.eval_every))
+
+    def eval_seeds(self, train_seed: int) -> list[int]:
+        """The same evaluation episodes at every mark, distinct per training seed."""
+        base = EVAL_SEED_BASE + 10_000 * train_seed
+        return [base + k for k in range(self.eval_episodes)]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
+    Protocol("paper-train", "the paper: 140k steps, 20 evaluation episodes every 2k, 8k demo "
+             "steps", 140_000, 2_000, 20, 8_000),
+    Protocol("paper-transfer", "a trained checkpoint on five needles, 100 episodes each",
+             0, 0, 100, eval_tasks=TRANSFER_TASKS),
+    Protocol("paper-robustness", "a trained checkpoint at depth noise 0, 0.1, 0.5, 100 "
+             "episodes each", 0, 0, 100, eval_tasks=ROBUSTNESS_TASKS),
+    Protocol("quick-train", "CPU-sized: 20k steps, 10 evaluation episodes every 2k, 8k demo "
+             "steps", 20_000, 2_000, 10, 8_000),
+    Protocol("smoke", "end to end in about two minutes on a CPU: 400 steps, 3 episodes every "
+             "200, 300 demo steps", 400, 200, 3, 300),
+)}
+
+
+def get_protocol(protocol_id: str) -> Protocol:
+    if protocol_id not in PROTOCOLS:
+        raise ValueError(f"unknown protocol {protocol_id!r}; choose one of {', '.join(PROTOCOLS)}")
+    return PROTOCOLS[protocol_id]
