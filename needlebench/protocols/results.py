@@ -76,13 +76,14 @@ def environment() -> dict[str, Any]:
 
 
 def build(protocol: str, task: str, agent: dict, train_seed: int, eval_seeds: list[int],
-          evaluations: list[dict], wall_time_s: float) -> dict:
+          evaluations: list[dict], wall_time_s: float, env: dict | None = None) -> dict:
+    """A results object; ``env`` is :func:`environment` taken when the run started."""
     return {
         "schema_version": SCHEMA_VERSION, "protocol": protocol,
         "task": {"id": task, "version": task.rsplit("-", 1)[-1]},
         "agent": agent, "seeds": {"train": train_seed, "eval": eval_seeds},
         "evaluations": evaluations, "summary": summary(evaluations),
-        "wall_time_s": round(wall_time_s, 3), **environment(),
+        "wall_time_s": round(wall_time_s, 3), **(env or environment()),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 

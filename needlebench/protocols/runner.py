@@ -104,7 +104,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     run_dir = out / f"{agent.name}-{task}-{spec.id}-s{seed}"
     run_dir.mkdir(exist_ok=True)
     state_file = run_dir / "progress.json"
-    evaluations, start, elapsed = [], 0, 0.0
+    evaluations, start, elapsed, saved = [], 0, 0.0, {}
     if state_file.exists():  # resume from the last checkpointed mark
         saved = json.loads(state_file.read_text())
         if saved["agent"] != _agent_record(agent)["config_hash"]:
@@ -113,6 +113,8 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
         evaluations = [e for e in saved["evaluations"] if e["step"] <= start]
         if start > 0:
             agent.load(run_dir / "checkpoint")
+    run_env = saved.get("environment") if start else None
+    run_env = run_env or results.environment()  # the code that trains, not the code at the end
     make_env = env_factory(task, agent)
     eval_env = make_env()
     seeds = spec.eval_seeds(seed)
@@ -134,7 +136,8 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
         agent.save(run_dir / "checkpoint")
         results.write_atomic(state_file, {"step": step, "evaluations": evaluations,
                                           "wall_time_s": time.perf_counter() - t0,
-                                          "agent": _agent_record(agent)["config_hash"]})
+                                          "agent": _agent_record(agent)["config_hash"],
+                                          "environment": run_env})
         return True
 
     try:
@@ -151,7 +154,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
             writer.close()
     bar.close()
     data = results.build(spec.id, task, _agent_record(agent), seed, seeds, evaluations,
-                         time.perf_counter() - t0)
+                         time.perf_counter() - t0, run_env)
     found = results.problems(data)
     if found:
         raise RuntimeError("the run produced an invalid results file: " + "; ".join(found))

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
+from ._pybullet import p
 
 from .scene import SIM_PER_MM, Scene
 

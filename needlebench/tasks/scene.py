@@ -18,7 +18,7 @@ plane, so closing on the plane or on air grasps nothing.
 from __future__ import annotations
 
 import numpy as np
-import pybullet as p
+from ._pybullet import p
 
 from .needles import Needle
 

@@ -132,7 +132,8 @@ class Dreamer(Agent):
             latent, prev, t = state
             first = torch.zeros(1, device=self.device)
         img, scalars = self._tensor_obs(obs)
-        latent, _ = self.wm.rssm.obs_step(latent, prev, self.wm.embed(img, scalars), first)
+        latent, _ = self.wm.rssm.obs_step(latent, prev, self.wm.embed(img, scalars), first,
+                                          sample=sample)
         logits = self.actor(self.wm.rssm.feat(latent)).float()
         if sample:
             action = int(torch.distributions.Categorical(logits=logits).sample())

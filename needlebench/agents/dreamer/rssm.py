@@ -85,24 +85,29 @@ class RSSM(nn.Module):
     def feat(state: State) -> torch.Tensor:
         return torch.cat([state["stoch"].flatten(-2), state["deter"]], -1)
 
-    def _latent(self, logits: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _latent(self, logits: torch.Tensor, sample: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         logits = logits.reshape(*logits.shape[:-1], self.stoch, self.classes)
+        if not sample:  # the mode: deterministic filtering for greedy evaluation
+            return logits, F.one_hot(logits.argmax(-1), self.classes).to(logits.dtype)
         return logits, straight_through_sample(logits)
 
-    def img_step(self, prev: State, action: torch.Tensor) -> State:
+    def img_step(self, prev: State, action: torch.Tensor, sample: bool = True) -> State:
         """Prior: h_t = f(h_{t−1}, z_{t−1}, a_{t−1}), ẑ_t ~ p(z_t | h_t)."""
         x = self.img_in(torch.cat([prev["stoch"].flatten(-2), action], -1))
         deter = self.cell(x, prev["deter"])
-        logits, stoch = self._latent(self.img_out(deter))
+        logits, stoch = self._latent(self.img_out(deter), sample)
         return {"deter": deter, "stoch": stoch, "logits": logits}
 
     def obs_step(self, prev: State, action: torch.Tensor, embed: torch.Tensor,
-                 is_first: torch.Tensor) -> tuple[State, State]:
-        """Posterior z_t ~ q(z_t | h_t, x_t); ``is_first`` resets state and previous action."""
+                 is_first: torch.Tensor, sample: bool = True) -> tuple[State, State]:
+        """Posterior z_t ~ q(z_t | h_t, x_t); ``is_first`` resets state and previous action.
+
+        ``sample=False`` takes the latents' modes instead of samples.
+        """
         keep = (1.0 - is_first.float()).unsqueeze(-1)
         prev = {k: v * keep.reshape(-1, *([1] * (v.dim() - 1))) for k, v in prev.items()}
-        prior = self.img_step(prev, action * keep)
-        logits, stoch = self._latent(self.obs_out(torch.cat([prior["deter"], embed], -1)))
+        prior = self.img_step(prev, action * keep, sample)
+        logits, stoch = self._latent(self.obs_out(torch.cat([prior["deter"], embed], -1)), sample)
         return {"deter": prior["deter"], "stoch": stoch, "logits": logits}, prior
 
     def observe(self, embed: torch.Tensor, action: torch.Tensor, is_first: torch.Tensor,

@@ -1,0 +1,223 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from needlebench.agents.base import make_agent
+from needlebench.agents.dreamer.agent import Dreamer, lambda_return
+from needlebench.agents.dreamer.config import PRESETS
+from needlebench.agents.dreamer.replay import Replay, make_step
+from needlebench.agents.dreamer.rssm import (
+    LayerNormGRUCell, categorical_kl, kl_balance, straight_through_sample,
+)
+from needlebench.demos import collect_demos
+from needlebench.tasks.needle_pick import IDLE
+from needlebench.tasks.wrappers import VirtualClutch
+
+
+def test_lambda_return_by_hand():
+    r = torch.tensor([1.0, 0.0, 2.0])
+    v = torch.tensor([0.5, 1.0, 2.0, 4.0])
+    d = torch.tensor([0.9, 0.9, 0.5])
+    lam = 0.5
+    # Backwards: R2 = 2 + .5·4 = 4; R1 = 0 + .9(.5·2 + .5·4) = 2.7; R0 = 1 + .9(.5·1 + .5·2.7)
+    expected = torch.tensor([1 + 0.9 * (0.5 * 1.0 + 0.5 * 2.7), 2.7, 4.0])
+    torch.testing.assert_close(lambda_return(r, v, d, lam), expected)
+    # λ = 1 is the discounted Monte-Carlo return bootstrapped at the end.
+    assert float(lambda_return(r, v, d, 1.0)[0]) == pytest.approx(1 + 0.9 * (0 + 0.9 * (2 + 0.5 * 4)))
+
+
+def test_kl_balance_against_the_analytic_value():
+    post = torch.tensor([[[0.0, 1.0]]], requires_grad=True)
+    prior = torch.tensor([[[1.0, 0.0]]], requires_grad=True)
+    p, q = post.softmax(-1).detach(), prior.softmax(-1).detach()
+    analytic = (p * (p.log() - q.log())).sum()
+    torch.testing.assert_close(categorical_kl(post, prior).sum(), analytic)
+    loss = kl_balance(post, prior, 0.8).sum()
+    torch.testing.assert_close(loss, analytic)  # the value is the KL; only gradients are split
+    loss.backward()
+    g_post, g_prior = post.grad.clone(), prior.grad.clone()
+    post.grad, prior.grad = None, None
+    categorical_kl(post, prior).sum().backward()
+    torch.testing.assert_close(g_post, 0.2 * post.grad)
+    torch.testing.assert_close(g_prior, 0.8 * prior.grad)
+    free = kl_balance(post.detach(), prior.detach(), 0.8, free=10.0)
+    assert float(free) == pytest.approx(10.0)
+
+
+def test_straight_through_sample_is_one_hot_with_gradients():
+    logits = torch.randn(64, 4, 5, requires_grad=True)
+    sample = straight_through_sample(logits)
+    assert torch.allclose(sample.detach().sum(-1), torch.ones(64, 4))
+    values = sample.detach()
+    assert torch.all((values.abs() < 1e-6) | ((values - 1).abs() < 1e-6))
+    (sample * torch.arange(5.0)).sum().backward()
+    assert logits.grad is not None and logits.grad.abs().sum() > 0
+
+
+def test_gru_reset_gate_multiplies_the_whole_candidate():
+    cell = LayerNormGRUCell(3, 4)
+    x, h = torch.randn(2, 3), torch.randn(2, 4)
+    parts = cell.norm(cell.linear(torch.cat([x, h], -1)))
+    reset, cand, update = parts.split(4, -1)
+    u = torch.sigmoid(update - 1)
+    expected = u * torch.tanh(torch.sigmoid(reset) * cand) + (1 - u) * h
+    torch.testing.assert_close(cell(x, h), expected)
+
+
+def _episode(n, terminal, start_value):
+    obs = [np.full((64, 64, 3), start_value + i, np.uint8) for i in range(n + 1)]
+    steps = [make_step(obs[0], "dsa", IDLE, 0.0, first=True)]
+    for i in range(1, n + 1):
+        last = i == n
+        steps.append(make_step(obs[i], "dsa", i % 9, -0.001, last=last, terminal=last and terminal))
+    return steps
+
+
+def test_replay_chunks_cross_episode_boundaries(tmp_path):
+    replay = Replay(tmp_path)
+    for step in _episode(3, terminal=True, start_value=10) + _episode(20, terminal=False,
+                                                                      start_value=100):
+        replay.add(step)
+    assert len(replay) == 4 + 21 and replay.n_episodes == 2
+    rng = np.random.default_rng(0)
+    batch = replay.sample(200, 10, rng)
+    assert batch["image"].shape == (200, 10, 64, 64, 3)
+    for i in range(200):
+        firsts = np.flatnonzero(batch["is_first"][i])
+        for f in firsts:  # a new episode starts with no action and a fresh observation
+            assert batch["action"][i, f] == IDLE and batch["reward"][i, f] == 0
+        # The short successful episode is terminal; the timeout is last but not terminal.
+        for j in np.flatnonzero(batch["is_last"][i]):
+            assert batch["is_terminal"][i, j] == (batch["image"][i, j, 0, 0, 0] == 13)
+    short = sum(int((b == 10).any()) for b in batch["image"][:, :, 0, 0, 0])
+    assert short > 0  # the 4-step episode is sampled, never dropped
+    again = Replay(tmp_path)  # episodes were saved to disk
+    assert len(again) == len(replay)
+    np.testing.assert_array_equal(again.episodes[1]["image"], replay.episodes[1]["image"])
+    with pytest.raises(ValueError, match="fewer than one chunk"):
+        Replay().sample(1, 10, rng)
+
+
+def test_bc_targets_are_the_next_stored_action():
+    agent = Dreamer(PRESETS["tiny"])
+    steps = _episode(6, terminal=True, start_value=0)
+    replay = Replay()
+    for s in steps:
+        replay.add(s)
+    data = agent._batch(replay)
+    target = data["action_index"][:, 1:]
+    # The action that follows observation t is stored with observation t + 1.
+    raw = replay.episodes[0]["action"]
+    assert raw[0] == IDLE and list(raw[1:]) == [1, 2, 3, 4, 5, 6]
+    # An actor that puts all mass on the action encoded in its input: feed it the action
+    # stored at t + 1 and BC is perfect; feed it the action stored at t and BC is bad.
+    agent.actor = lambda feat: feat[..., :9] * 50.0
+    nxt = torch.nn.functional.one_hot(data["action_index"].roll(-1, 1).clamp(max=8), 9).float()
+    cur = torch.nn.functional.one_hot(data["action_index"].clamp(max=8), 9).float()
+    assert float(agent.bc_loss(nxt, data)) < 1e-6
+    assert float(agent.bc_loss(cur, data)) > 10.0
+    assert target.shape[1] == data["action_index"].shape[1] - 1
+
+
+@pytest.fixture(scope="module")
+def tiny_demos(tmp_path_factory):
+    def make():
+        return VirtualClutch(gym.make("NeedlePick-v0", obs_mode="dsa"), 6)
+    return collect_demos(make, 1500, tmp_path_factory.mktemp("demos"), "dsa", seed=5)
+
+
+def test_world_model_loss_falls_on_a_fixed_batch(tiny_demos):
+    agent = Dreamer(PRESETS["tiny"], seed=1)
+    data = agent._batch(tiny_demos)
+    first = None
+    for _ in range(60):
+        loss, _, _ = agent.wm.loss(data)
+        agent._step(agent.opt_model, loss, agent.wm)
+        first = first if first is not None else float(loss)
+    assert float(loss) < 0.5 * first
+
+
+def _bc_accuracy(demos, updates):
+    """Held-out action accuracy of BC alone (no REINFORCE, no entropy) after ``updates``."""
+    cfg = PRESETS["tiny"].replace(batch=16, length=10, reinforce=0.0, entropy=0.0, lr_actor=1e-3,
+                                  lr_model=1e-3, cnn_depth=8, deter=64, stoch=8, classes=8,
+                                  units=64)
+    agent = Dreamer(cfg, seed=0)
+    held_out, train = Replay(), Replay()
+    for i, ep in enumerate(demos.episodes):
+        (held_out if i % 5 == 0 else train).add_episode(ep, save=False)
+    for _ in range(updates):
+        agent.update(Replay(), train)
+    correct = total = 0
+    for ep in held_out.episodes:
+        e = {k: torch.as_tensor(v)[None] for k, v in ep.items()}
+        first = e["is_first"].float()
+        action = torch.nn.functional.one_hot(e["action"].long(), 10).float()
+        with torch.no_grad():
+            embed = agent.wm.embed(e["image"].float().div(255).sub(0.5), e["scalars"].float())
+            post, _ = agent.wm.rssm.observe(embed, action * (1 - first).unsqueeze(-1), first)
+            pred = agent.actor(agent.wm.rssm.feat(post)).argmax(-1)[0, :-1]
+        target = e["action"][0, 1:]
+        valid = target < 9
+        correct += int((pred[valid] == target[valid]).sum())
+        total += int(valid.sum())
+    counts = np.bincount(np.concatenate([ep["action"][1:] for ep in held_out.episodes]), minlength=10)
+    return correct / total, counts[:9].max() / counts[:9].sum()
+
+
+def test_bc_learns_demo_actions(tiny_demos):
+    accuracy, majority = _bc_accuracy(tiny_demos, 200)
+    assert accuracy >= 0.45 and accuracy >= 1.5 * majority
+
+
+@pytest.mark.slow
+def test_bc_alone_reaches_90_percent_on_held_out_demo_steps(tiny_demos):
+    accuracy, _ = _bc_accuracy(tiny_demos, 2000)
+    assert accuracy >= 0.9
+
+
+def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
+    env = VirtualClutch(gym.make("NeedlePick-v0", obs_mode="dsa"), 6)
+    a = make_agent("dreamerfd", preset="tiny", seed=3)
+    a.save(tmp_path)
+    b = make_agent("dreamerfd", preset="tiny", seed=99)
+    b.load(tmp_path)
+    for agent in (a, b):
+        agent.reset()
+    obs, _ = env.reset(seed=0)
+    for _ in range(15):
+        x, y = a.act(obs), b.act(obs)
+        assert x == y
+        obs, *_ = env.step(x)
+    with pytest.raises(ValueError, match="another config"):
+        make_agent("dreamerfd", preset="small").load(tmp_path)
+    with pytest.raises(ValueError, match="not 'dreamerv2'"):
+        make_agent("dreamerv2", preset="tiny").load(tmp_path)
+    env.close()
+
+
+@pytest.mark.parametrize("name, check", [
+    ("dreamerv2", lambda c: not c.demos and c.bc == 0 and c.obs == "mixed"),
+    ("dreamerfd-no-bc", lambda c: c.bc == 0 and c.demos),
+    ("dreamerfd-no-actor-grad", lambda c: c.reinforce == 0 and c.bc == 1),
+    ("dreamerfd-no-dsa", lambda c: c.obs == "mixed" and c.demos),
+    ("dreamerfd-no-clutch", lambda c: c.h_clutch == 0),
+])
+def test_variants(name, check):
+    agent = make_agent(name, preset="tiny")
+    assert check(agent.cfg) and agent.name == name
+
+
+def test_dreamerv2_mixed_update_runs(tiny_demos):
+    agent = make_agent("dreamerv2", preset="tiny")
+    env = gym.make("NeedlePick-v0", obs_mode="mixed")
+    replay = Replay()
+    obs, _ = env.reset(seed=0)
+    replay.add(make_step(obs, "mixed", IDLE, 0.0, first=True))
+    for t in range(12):
+        obs, r, te, tr, _ = env.step(agent.act(obs))
+        replay.add(make_step(obs, "mixed", 0, r, last=t == 11, terminal=False))
+    metrics = agent.update(replay, None)
+    assert np.isfinite(metrics["model_loss"]) and "bc_loss" not in metrics
+    env.close()
