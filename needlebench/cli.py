@@ -67,7 +67,7 @@ def _eval(args: argparse.Namespace) -> int:
 def _demos(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    from .demos import collect_demos
+    from .demos import collect_demos, export_minari
     from .tasks.wrappers import VirtualClutch
 
     def make():
@@ -76,6 +76,9 @@ def _demos(args: argparse.Namespace) -> int:
 
     replay = collect_demos(make, args.steps, Path(args.out), args.obs_mode, seed=args.seed)
     print(f"{len(replay)} demonstration steps in {replay.n_episodes} episodes -> {args.out}")
+    if args.minari:
+        path = export_minari(replay, args.minari, Path(args.out) / "minari", args.task)
+        print(f"Minari dataset {args.minari!r} -> {path}")
     return 0
 
 
@@ -127,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--checkpoint", required=True)
     e.add_argument("--protocol", default="paper-transfer")
     e.add_argument("--out", default="runs")
-    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--seed", type=int, default=None, help="default: the training seed")
     e.add_argument("--device", default=None)
     e.set_defaults(func=_eval)
 
@@ -138,6 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--h-clutch", type=int, default=6)
     d.add_argument("--seed", type=int, default=10_000)
     d.add_argument("--out", default="demos")
+    d.add_argument("--minari", default=None, metavar="DATASET_ID",
+                   help="also write a Minari dataset, e.g. needlebench/standard-dsa-v0")
     d.set_defaults(func=_demos)
 
     v = sub.add_parser("validate", help="check results files (schema and consistency)")
@@ -152,6 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--obs-mode", choices=["rgb", "dsa"], default="rgb",
                    help="rgb: the camera; dsa: RGB, depth and the three DSA channels side by side")
     g.set_defaults(func=_render)
+
+    from .leaderboard.cli import add_subcommands
+
+    add_subcommands(sub)
     return parser
 
 

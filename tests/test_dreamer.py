@@ -221,3 +221,20 @@ def test_dreamerv2_mixed_update_runs(tiny_demos):
     metrics = agent.update(replay, None)
     assert np.isfinite(metrics["model_loss"]) and "bc_loss" not in metrics
     env.close()
+
+
+def test_minari_export_is_lossless(tiny_demos, tmp_path):
+    minari = pytest.importorskip("minari")
+    from needlebench.demos import export_minari
+
+    small = Replay()
+    for ep in tiny_demos.episodes[:3]:
+        small.add_episode(ep, save=False)
+    export_minari(small, "needlebench/test-dsa-v0", tmp_path, "NeedlePick-v0")
+    dataset = minari.load_dataset("needlebench/test-dsa-v0")
+    episodes = list(dataset.iterate_episodes())
+    assert len(episodes) == 3
+    for ours, theirs in zip(small.episodes, episodes):
+        np.testing.assert_array_equal(theirs.observations, ours["image"])  # lossless
+        np.testing.assert_array_equal(theirs.actions, ours["action"][1:])
+        assert bool(theirs.terminations[-1]) == bool(ours["is_terminal"][-1])

@@ -162,8 +162,12 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
 
 
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
-                        device: str | None = None, seed: int = 0) -> Path:
-    """Evaluate a trained checkpoint under an evaluation protocol (transfer, robustness)."""
+                        device: str | None = None, seed: int | None = None) -> Path:
+    """Evaluate a trained checkpoint under an evaluation protocol (transfer, robustness).
+
+    ``seed`` (default: the training seed, from the run directory's name) picks the
+    evaluation episodes and names the results file.
+    """
     spec = get_protocol(protocol)
     if spec.trains:
         raise ValueError(f"protocol {spec.id!r} trains; evaluate with paper-transfer or "
@@ -173,6 +177,11 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     out = Path(out)
     _check_out_dir(out)
     cfg = info.get("config") or {}
+    if seed is None:
+        import re
+
+        found = re.search(r"-s(\d+)$", checkpoint.resolve().parent.name)
+        seed = int(found.group(1)) if found else 0
     agent = make_agent(info["agent"], seed=seed, preset=cfg.get("preset"), device=device)
     agent.load(checkpoint)
     progress = checkpoint.parent / "progress.json"

@@ -63,12 +63,13 @@ class DreamerConfig:
 
 PRESETS: dict[str, DreamerConfig] = {
     "paper": DreamerConfig(),
-    # A 2-core CPU: smaller networks and batches, fewer updates per env step, and larger
-    # learning rates so that a 20k-step run learns something. Departs from the paper on purpose.
+    # A 2-core CPU: smaller networks and batches, fewer updates per env step (15 per 50), a long
+    # pretraining on the demonstrations and larger learning rates, so that a 20k-step run learns
+    # something in well under an hour. Departs from the paper on purpose.
     "small": DreamerConfig(
         deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
-        batch=8, length=10, train_every=50, train_updates=10, pretrain_updates=200,
-        lr_model=3e-4, lr_critic=1e-4, lr_actor=1e-4, preset="small",
+        batch=8, length=10, train_every=50, train_updates=15, pretrain_updates=500,
+        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, preset="small",
     ),
     # Tests: a few milliseconds per update.
     "tiny": DreamerConfig(

@@ -1,0 +1,62 @@
+"""``needlebench leaderboard submit|build|validate``: one line per problem, non-zero on failure."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .build import Rejected, Stale, build, submit, validate
+
+
+def _submit(args: argparse.Namespace) -> int:
+    try:
+        print(submit(args.file, args.dir))
+    except Rejected as exc:
+        for line in exc.problems:
+            print(f"{args.file}: rejected: {line}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _build(args: argparse.Namespace) -> int:
+    problems = validate(args.dir)
+    for line in problems:
+        print(line, file=sys.stderr)
+    if problems:
+        return 1
+    try:
+        paths = build(args.dir, check=args.check)
+    except Stale as exc:
+        for name in exc.files:
+            print(f"stale: {name}", file=sys.stderr)
+        print("run `needlebench leaderboard build` and commit the result", file=sys.stderr)
+        return 1
+    print(f"{len(paths)} files {'up to date' if args.check else 'written'} in {args.dir}")
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    problems = validate(args.dir)
+    for line in problems:
+        print(line)
+    if not problems:
+        print(f"{args.dir}: ok")
+    return 1 if problems else 0
+
+
+def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``leaderboard`` with ``submit``, ``build`` and ``validate`` to a CLI's subparsers."""
+    lb = subparsers.add_parser("leaderboard", help="submit results, check and build the pages")
+    sub = lb.add_subparsers(dest="leaderboard_command", required=True)
+    s = sub.add_parser("submit", help="check a results file and add it to the submissions")
+    s.add_argument("file")
+    s.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    s.set_defaults(func=_submit)
+    b = sub.add_parser("build", help="regenerate README.md, index.html and figures/")
+    b.add_argument("--check", action="store_true",
+                   help="write nothing; fail if the pages are not what the submissions give")
+    b.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    b.set_defaults(func=_build)
+    v = sub.add_parser("validate", help="list every problem of every submission")
+    v.add_argument("dir", nargs="?", default="leaderboard", help="leaderboard folder")
+    v.set_defaults(func=_validate)

@@ -1,0 +1,365 @@
+"""The leaderboard: statistics against rliable, submission checks, pages, headless rendering."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shutil
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from needlebench.leaderboard import build as lb
+from needlebench.leaderboard import stats
+from needlebench.leaderboard.cli import add_subcommands
+from needlebench.protocols import results
+from needlebench.protocols.specs import PROTOCOLS
+
+ENV = {"hardware": {}, "versions": {"python": "3.11", "needlebench": "0.1.0", "torch": None},
+       "git": {"commit": None, "dirty": None}}
+XSS = "<script>alert(1)</script>"
+
+
+def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 0,
+                 level: float = 0.8, preset: str = "default",
+                 task: str = "NeedlePick-Standard-v0") -> dict:
+    """A synthetic, valid results file; success grows to about ``level`` (per task offset)."""
+    spec = PROTOCOLS[protocol]
+    seeds = spec.eval_seeds(seed)
+    marks = ([(s, task) for s in spec.eval_steps()] if spec.trains
+             else [(0, t) for t in spec.eval_tasks])
+    evaluations = []
+    for i, (step, t) in enumerate(marks):
+        frac = (i + 1) / len(marks) if spec.trains else 1 - 0.1 * i
+        k = min(len(seeds), round(level * frac * len(seeds)))
+        episodes = [{"seed": s, "success": j < k, "return": float(j < k), "length": 10 + j % 50}
+                    for j, s in enumerate(seeds)]
+        evaluations.append(results.evaluation(step, t, episodes))
+    data = results.build(protocol, task, {"name": agent, "preset": preset, "config_hash": "0",
+                                          "config": {}}, seed, seeds, evaluations, 1.0, ENV)
+    data["created_utc"] = "2024-01-01T00:00:00Z"
+    return data
+
+
+def write(path: Path, data: dict) -> Path:
+    path.write_text(json.dumps(data))
+    return path
+
+
+def snapshot(d: Path) -> dict[str, bytes]:
+    return {p.relative_to(d).as_posix(): p.read_bytes() for p in sorted(d.rglob("*"))
+            if p.is_file()}
+
+
+def fill(d: Path, tmp: Path, runs: list[dict]) -> None:
+    for i, data in enumerate(runs):
+        lb.submit(write(tmp / f"in{i}.json", data), d)
+
+
+FULL = ([make_results("dreamerfd", seed=s, level=0.6 + 0.1 * s) for s in range(3)]
+        + [make_results("ppo", seed=s, level=0.3 + 0.2 * s) for s in range(2)]
+        + [make_results("scripted", level=1.0)]
+        + [make_results("dreamerfd", "paper-transfer", seed=s, level=0.7 + 0.1 * s)
+           for s in range(2)]
+        + [make_results("ppo", "paper-transfer", level=0.5)]
+        + [make_results("dreamerfd", "paper-robustness", level=0.8)])
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory) -> Path:
+    """A leaderboard built from every kind of submission."""
+    d = tmp_path_factory.mktemp("full") / "leaderboard"
+    fill(d, tmp_path_factory.mktemp("inputs"), FULL)
+    lb.build(d)
+    return d
+
+
+# ---- statistics ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("k, n, expect", [(8, 10, (0.4902, 0.9433)), (0, 20, (0.0, 0.1611)),
+                                          (20, 20, (0.8389, 1.0)), (1, 2, (0.0945, 0.9055))])
+def test_wilson_known_values(k, n, expect):
+    assert stats.wilson(k, n) == pytest.approx(expect, abs=1e-4)
+
+
+def test_wilson_rejects_impossible_counts():
+    with pytest.raises(ValueError):
+        stats.wilson(3, 2)
+
+
+def test_iqm_matches_rliable():
+    from rliable import metrics
+
+    rng = np.random.default_rng(0)
+    for shape in [(1, 1), (3, 1), (4, 2), (5, 3), (10, 5), (7,)]:
+        x = rng.random(shape)
+        assert stats.iqm(x) == metrics.aggregate_iqm(x)
+
+
+@pytest.mark.parametrize("shape, statistic", [((5, 3), stats.iqm), ((4, 1), stats.iqm),
+                                              ((6, 2), np.mean)])
+def test_bootstrap_matches_rliable(shape, statistic):
+    from rliable import library
+
+    scores = np.random.default_rng(1).integers(0, 11, shape) / 10  # success rates, with ties
+    np.random.seed(0)  # rliable's StratifiedBootstrap draws from numpy's global generator
+    point, interval = library.get_interval_estimates(
+        {"x": scores}, lambda s: np.array([statistic(s)]), reps=2000)
+    assert statistic(scores) == point["x"][0]
+    low, high = stats.bootstrap_ci(scores, statistic)
+    assert (low, high) == pytest.approx(tuple(interval["x"][:, 0]), abs=0.04)
+    assert low <= statistic(scores) <= high
+    assert stats.bootstrap_ci(scores, statistic) == (low, high)  # fixed seed
+
+
+def test_probability_of_improvement_matches_rliable():
+    from rliable import metrics
+
+    rng = np.random.default_rng(2)
+    for nx, ny, tasks in [(3, 3, 1), (5, 2, 3), (1, 4, 2), (4, 4, 5)]:
+        x, y = rng.integers(0, 5, (nx, tasks)) / 4, rng.integers(0, 5, (ny, tasks)) / 4
+        assert stats.probability_of_improvement(x, y) == pytest.approx(
+            metrics.probability_of_improvement(x, y), abs=1e-12)
+    same = rng.random((3, 2))
+    assert stats.probability_of_improvement(same, same) == 0.5
+
+
+def test_ema_matches_paper_smoothing():
+    assert lb.ema(np.array([0.0, 1.0, 1.0])) == pytest.approx([0.0, 0.3, 0.51])
+
+
+# ---- submissions ---------------------------------------------------------------------------
+
+def test_submit_copies_under_canonical_name(tmp_path):
+    src = write(tmp_path / "run.json", make_results())
+    target = lb.submit(src, tmp_path / "lb")
+    sha = hashlib.sha256(src.read_bytes()).hexdigest()
+    assert target.name == f"ppo--quick-train--NeedlePick-Standard-v0--s0--{sha[:10]}.json"
+    assert target.read_bytes() == src.read_bytes()
+    assert lb.validate(tmp_path / "lb") == []
+    assert [r.file for r in lb.load_submissions(tmp_path / "lb")[0]] == [target.name]
+
+
+def _nan(d):
+    d["evaluations"][0]["mean_return"] = float("nan")
+
+
+def _agg(d):
+    d["evaluations"][0]["success_rate"] = 0.5 if d["evaluations"][0]["success_rate"] != 0.5 else 0
+
+
+def _set(path: str, value):
+    def edit(d):
+        *keys, last = path.split(".")
+        for k in keys:
+            d = d[k]
+        d[last] = value
+    return edit
+
+
+REJECTIONS = {
+    "oversize": (lambda d: None, "larger than"),
+    "invalid JSON": (None, "not valid JSON"),
+    "NaN": (_nan, "NaN is not allowed"),
+    "schema": (lambda d: d.pop("summary"), "schema"),
+    "bad aggregates": (_agg, "success_rate"),
+    "unknown protocol": (_set("protocol", "my-protocol"), "unknown protocol"),
+    "unknown task": (_set("task.id", "NeedlePick-Mine-v0"), "unknown task"),
+    "slash in name": (_set("agent.name", "../../etc/evil"), "path separator"),
+    "backslash in preset": (_set("agent.preset", "a\\b"), "path separator"),
+    "control character": (_set("agent.name", "bad\x1b[31mname"), "control"),
+    "long name": (_set("agent.name", "x" * 65), "too long"),
+}
+
+
+@pytest.mark.parametrize("kind", REJECTIONS)
+def test_rejections_leave_submissions_unchanged(tmp_path, kind):
+    d = tmp_path / "lb"
+    lb.submit(write(tmp_path / "ok.json", make_results("scripted")), d)
+    before = snapshot(d)
+    edit, reason = REJECTIONS[kind]
+    bad = tmp_path / "bad.json"
+    if edit is None:
+        bad.write_text('{"protocol": "quick-train", ')
+    else:
+        data = make_results()
+        edit(data)
+        bad.write_text(json.dumps(data))
+        if kind == "oversize":
+            bad.write_text(" " * lb.MAX_BYTES + bad.read_text())
+    with pytest.raises(lb.Rejected) as err:
+        lb.submit(bad, d)
+    assert any(reason in p for p in err.value.problems), err.value.problems
+    assert snapshot(d) == before
+
+
+def test_duplicates_are_rejected(tmp_path):
+    d = tmp_path / "lb"
+    src = write(tmp_path / "a.json", make_results())
+    lb.submit(src, d)
+    before = snapshot(d)
+    with pytest.raises(lb.Rejected, match="same content"):
+        lb.submit(src, d)
+    same_run = tmp_path / "b.json"
+    same_run.write_text(json.dumps(make_results(), indent=2))  # other bytes, same run
+    with pytest.raises(lb.Rejected, match="already"):
+        lb.submit(same_run, d)
+    assert snapshot(d) == before
+    lb.submit(write(tmp_path / "c.json", make_results(seed=1)), d)  # another seed is welcome
+
+
+def test_validate_lists_every_problem(tmp_path):
+    d = tmp_path / "lb"
+    target = lb.submit(write(tmp_path / "a.json", make_results()), d)
+    sub = d / "submissions"
+    (sub / "broken.json").write_text("{")
+    data = make_results(seed=2)
+    data["protocol"] = "nope"
+    (sub / "nope.json").write_text(json.dumps(data))
+    (sub / "notes.txt").write_text("hi")
+    shutil.copy(target, sub / "renamed.json")
+    lines = lb.validate(d)
+    assert all(": " in line for line in lines) and len(lines) == 5
+    assert any(line.startswith("broken.json: not valid JSON") for line in lines)
+    assert any(line.startswith("nope.json: unknown protocol") for line in lines)
+    assert any(line.startswith("notes.txt: ") for line in lines)
+    assert any(line.startswith("renamed.json: named") for line in lines)
+    assert any(line.startswith(f"renamed.json: the same run as {target.name}") for line in lines)
+    with pytest.raises(ValueError, match="broken.json"):
+        lb.build(d)
+
+
+# ---- pages ---------------------------------------------------------------------------------
+
+def test_strings_are_escaped(tmp_path):
+    data = make_results(XSS)
+    page = lb.render([lb.Record("x.json", data)])
+    html, md = page["index.html"].decode(), page["README.md"].decode()
+    assert XSS not in html and "&lt;script&gt;alert(1)&lt;/script&gt;" in html
+    assert XSS not in md and r"\<script\>alert(1)\</script\>" in md
+    assert lb.md_escape("a|b`c*d_e[f]") == r"a\|b\`c\*d\_e\[f\]"
+    # a hostile name without slashes goes through submit and build
+    d = tmp_path / "lb"
+    img = "<img src=x onerror=alert(1)>|$x$_*"
+    lb.submit(write(tmp_path / "a.json", make_results(img, preset="`[p]`")), d)
+    lb.build(d)
+    html, md = (d / "index.html").read_text(), (d / "README.md").read_text()
+    assert "<img src=x" not in html and "&lt;img src=x onerror=alert(1)&gt;|$x$_*" in html
+    assert r"\<img src=x onerror=alert(1)\>\|$x$\_\*" in md and r"\`\[p\]\`" in md
+
+
+def _sections(md: str) -> dict[str, list[str]]:
+    """Markdown table rows by section title."""
+    return {part.splitlines()[0]: [line for line in part.splitlines() if line.startswith("| ")]
+            for part in md.split("\n## ")[1:]}
+
+
+def test_tables_mark_seeds_paper_and_reference(full):
+    md = (full / "README.md").read_text()
+    html = (full / "index.html").read_text()
+    train, transfer, robust = _sections(md).values()
+    scripted, dreamer, ppo = (next(r for r in train if r.startswith(f"| {a} "))
+                              for a in ("scripted", "dreamerfd", "ppo"))
+    assert "1 seed" in scripted and "Wilson" in scripted and "[" in scripted
+    assert "3 seeds" in dreamer and "1 seed" not in dreamer and "reference" in dreamer
+    assert "2 seeds" in ppo and "(2 vs 3 seeds)" in ppo
+    ppo_transfer = next(r for r in transfer if r.startswith("| ppo "))
+    assert ppo_transfer.count("1 seed") == 6 and "(1 vs 2 seeds)" in ppo_transfer
+    assert "reference" in robust[1] and robust[1].count("1 seed") == 4
+    paper = "DreamerfD (paper, reported, not reproduced here)"
+    assert all(any(paper in r for r in rows) for rows in (train, transfer, robust))
+    assert "DreamerV2 (paper, reported, not reproduced here)" in md
+    assert "0.84" in transfer[-1] and "0.78" in robust[-1] and "≈ 0 at 140k steps" in md
+    assert "class=paper" in html
+    for name in ("curves--quick-train--NeedlePick-Standard-v0.svg", "paper-transfer.svg",
+                 "paper-robustness.svg"):
+        assert (full / "figures" / name).is_file() and f"figures/{name}" in md
+        assert f'src="figures/{name}"' in html
+    assert "screenshot.png" in md
+
+
+def test_missing_figures_are_said(tmp_path):
+    d = tmp_path / "lb"
+    lb.submit(write(tmp_path / "a.json", make_results()), d)
+    lb.build(d)
+    md = (d / "README.md").read_text()
+    assert "No paper-transfer submissions yet" in md and "No paper-robustness" in md
+    assert "| ppo | default | quick-train |" in md and "| — | — |" in md  # no dreamerfd: —
+    assert [p.name for p in (d / "figures").iterdir()] == [
+        "curves--quick-train--NeedlePick-Standard-v0.svg"]
+
+
+def test_build_is_deterministic(full, tmp_path):
+    other = tmp_path / "lb"
+    shutil.copytree(full / "submissions", other / "submissions")
+    lb.build(other)
+    first = snapshot(other)
+    assert first == snapshot(full)
+    lb.build(other)
+    assert snapshot(other) == first
+    svg = (other / "figures" / "paper-transfer.svg").read_text()
+    assert "<dc:date>" not in svg
+
+
+def test_check_detects_stale_pages(full, tmp_path):
+    d = tmp_path / "lb"
+    shutil.copytree(full, d)
+    assert lb.build(d, check=True)
+    lb.submit(write(tmp_path / "new.json", make_results("sac")), d)
+    with pytest.raises(lb.Stale) as err:
+        lb.build(d, check=True)
+    assert "README.md" in err.value.files and "index.html" in err.value.files
+    before = snapshot(d)
+    with pytest.raises(lb.Stale):
+        lb.build(d, check=True)
+    assert snapshot(d) == before  # check writes nothing
+    lb.build(d)
+    lb.build(d, check=True)
+    (d / "README.md").write_text((d / "README.md").read_text() + "edit\n")
+    (d / "figures" / "old.svg").write_text("<svg/>")
+    with pytest.raises(lb.Stale) as err:
+        lb.build(d, check=True)
+    assert err.value.files == ["README.md", "figures/old.svg (no longer generated)"]
+    lb.build(d)
+    assert not (d / "figures" / "old.svg").exists()
+    lb.build(d, check=True)
+
+
+def test_cli(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    add_subcommands(parser.add_subparsers(required=True))
+
+    def run(*argv: str) -> int:
+        args = parser.parse_args(["leaderboard", *argv])
+        return args.func(args)
+
+    d = str(tmp_path / "lb")
+    src = write(tmp_path / "a.json", make_results())
+    assert run("submit", str(src), "--dir", d) == 0
+    assert run("submit", str(src), "--dir", d) == 1
+    assert "rejected: the same content" in capsys.readouterr().err
+    assert run("build", "--check", "--dir", d) == 1
+    assert "stale: README.md" in capsys.readouterr().err
+    assert run("build", "--dir", d) == 0 and run("build", "--check", "--dir", d) == 0
+    assert run("validate", d) == 0
+    (tmp_path / "lb" / "submissions" / "x.json").write_text("[]")
+    assert run("validate", d) == 1
+    assert "x.json: a results file is a JSON object" in capsys.readouterr().out
+    assert run("build", "--dir", d) == 1
+
+
+# ---- headless browser ----------------------------------------------------------------------
+
+def test_browser_renders_tables_and_figures(full, tmp_path):
+    if lb.chromium() is None:
+        pytest.skip("chromium is not installed")
+    dom = lb.dump_dom(full / "index.html")
+    assert dom.count("<tr") == (1 + 3 + 2) + (1 + 2 + 1) + (1 + 1 + 1)  # head, runs, paper
+    assert dom.count("<img") == 3 and "dreamerfd" in dom
+    png = lb.screenshot(full / "index.html", tmp_path / "shot.png")
+    head = png.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", head[16:24]) == (1200, 1600)
+    assert png.stat().st_size > 20_000
