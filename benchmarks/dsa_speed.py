@@ -9,24 +9,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
-import numpy as np
-
-from needlebench.tasks.needle_pick import NeedlePickEnv
-
-
-def steps_per_second(renderer: str, steps: int, obs_mode: str = "dsa") -> float:
-    env = NeedlePickEnv(obs_mode=obs_mode, dsa_renderer=renderer)
-    rng = np.random.default_rng(0)
-    env.reset(seed=0)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(int(rng.integers(9)))
-        if terminated or truncated:
-            env.reset()
-    env.close()
-    return steps / (time.perf_counter() - t0)
+from env_speed import measure  # same folder: run as a script
 
 
 def main() -> None:
@@ -35,9 +19,9 @@ def main() -> None:
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    fast = steps_per_second("fast", args.steps)
-    exact = steps_per_second("exact", max(20, args.steps // 40))
-    mixed = steps_per_second("fast", args.steps, "mixed")
+    fast, _ = measure({"obs_mode": "dsa", "dsa_renderer": "fast"}, args.steps)
+    exact, _ = measure({"obs_mode": "dsa", "dsa_renderer": "exact"}, max(20, args.steps // 40))
+    mixed, _ = measure({"obs_mode": "mixed", "dsa_renderer": "fast"}, args.steps)
     print(f"dsa fast   {fast:8.0f} steps/s")
     print(f"dsa exact  {exact:8.1f} steps/s  (600 x 600 frame)")
     print(f"mixed fast {mixed:8.0f} steps/s")
