@@ -25,8 +25,7 @@ class PPOAgent(Agent):
     def __init__(self, name: str, obs_mode: str, seed: int = 0, preset: str = "default",
                  device: str | None = None) -> None:
         super().__init__(seed)
-        if preset not in PRESETS:
-            preset = "tiny" if preset == "tiny" else "default"
+        preset = preset if preset in PRESETS else "default"  # DreamerfD preset names fall back
         self.name, self.obs_mode, self.preset = name, obs_mode, preset
         self.params = dict(PRESETS[preset])
         self.device = device or "auto"
