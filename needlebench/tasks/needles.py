@@ -2,8 +2,8 @@
 
 A needle is described by its wire centreline (points in the needle's own frame, millimetres,
 lying flat in the x–y plane and centred on the origin), the wire radius, and its collision
-pieces: a compound of small convex shapes along the wire (capsules for generated needles,
-spheres from a voxelisation for user meshes). Visual meshes are swept tubes built with trimesh
+pieces: a compound of small convex shapes along the wire (capsules, for user meshes along
+the skeleton of a voxelisation). Visual meshes are swept tubes built with trimesh
 and cached on disk, so nothing binary lives in git.
 
 Variants (all millimetres):
@@ -46,9 +46,9 @@ _MIN_SPAN_MM, _MAX_SPAN_MM = 2.0, 40.0
 class Piece:
     """One convex collision piece in the needle frame (mm)."""
 
-    kind: str  # "capsule" (along local z) or "sphere"
+    kind: str  # "capsule" (along local z): generated and user needles alike
     radius: float
-    length: float  # capsule cylinder length; 0 for spheres
+    length: float  # capsule cylinder length
     position: tuple[float, float, float]
     quaternion: tuple[float, float, float, float]  # x, y, z, w
 

@@ -141,7 +141,7 @@ class Scene:
         if key in self._needle_shapes:
             return self._needle_shapes[key]
         cid = self.cid
-        kinds = [p.GEOM_CAPSULE if pc.kind == "capsule" else p.GEOM_SPHERE for pc in needle.pieces]
+        kinds = [p.GEOM_CAPSULE] * len(needle.pieces)
         col = p.createCollisionShapeArray(
             shapeTypes=kinds,
             radii=[_s(pc.radius) for pc in needle.pieces],
@@ -296,10 +296,6 @@ class Scene:
         pos, orn = self.needle_pose()
         rot = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         return self.needle.centreline @ rot.T + pos, self.needle.tangents @ rot.T
-
-    def jaw_angles(self) -> tuple[float, float]:
-        states = p.getJointStates(self.gripper, list(self.jaws), physicsClientId=self.cid)
-        return states[0][0], states[1][0]
 
     def close(self) -> None:
         if self.cid is not None and p.isConnected(physicsClientId=self.cid):
