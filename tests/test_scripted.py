@@ -39,3 +39,4 @@ def test_plan_phases():
     assert plan(np.array([0, 0, 0.2]), np.pi / 2, False, False, *args) == 8  # at the bottom: close
     assert plan(np.array([0, 6.0, 10.0]), np.pi / 2, False, False, *args) == 2  # y−
     assert plan(np.array([0, 6.0, 1.0]), np.pi / 2, False, False, *args) == 5  # too low to move
+    assert plan(np.array([0, 6.0, 10.0]), 0.0, False, False, *args) == 2  # lateral before yaw

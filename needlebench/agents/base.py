@@ -10,6 +10,7 @@ which observations and Virtual Clutch the agent's environments need.
 from __future__ import annotations
 
 import json
+import os
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any, Callable
@@ -48,13 +49,14 @@ class Agent(ABC):
     def config(self) -> dict:
         return {}
 
-    def save(self, directory: Path) -> None:
+    def save(self, directory: str | os.PathLike) -> None:
+        directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "agent.json").write_text(json.dumps({"agent": self.name,
                                                          "config": self.config()}))
 
-    def load(self, directory: Path) -> None:
-        check_checkpoint(directory, self.name)
+    def load(self, directory: str | os.PathLike) -> None:
+        check_checkpoint(Path(directory), self.name)
 
 
 def check_checkpoint(directory: Path, name: str) -> dict:

@@ -8,8 +8,9 @@ Each step it re-plans from the simulator state, so it recovers when the needle i
    open across the wire's tangent (yaw is symmetric under 180°), the 2 mm position lattice
    reachable from the current tip must land within :data:`MAX_OFFSET_MM` of the wire, and no
    other part of the wire may lie under a jaw blade;
-4. rotate, then move in x and y at a safe height, descend as far as the workspace allows,
-   and close the jaw.
+4. at a safe height, move along the axis with the larger remaining offset (so that the action
+   follows the direction to the grasp point, which the camera sees), rotate once above it,
+   descend as far as the workspace allows, and close the jaw.
 
 It emits the task's 9 discrete actions, so its episodes are valid demonstrations.
 """
@@ -66,11 +67,11 @@ def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
     if ky or kx or kyy:
         if tip[2] < SAFE_HEIGHT_MM:
             return Z_PLUS
-        if ky:
-            return YAW_PLUS if ky > 0 else YAW_MINUS
-        if kx:
-            return X_PLUS if kx > 0 else X_MINUS
-        return Y_PLUS if kyy > 0 else Y_MINUS
+        if kx or kyy:  # the larger lateral offset first (x on ties)
+            if abs(kx) >= abs(kyy):
+                return X_PLUS if kx > 0 else X_MINUS
+            return Y_PLUS if kyy > 0 else Y_MINUS
+        return YAW_PLUS if ky > 0 else YAW_MINUS
     if tip[2] - STEP_MM >= WORKSPACE_MM[2, 0]:
         return Z_MINUS
     return TOGGLE

@@ -68,7 +68,7 @@ PRESETS: dict[str, DreamerConfig] = {
     # something in well under an hour. Departs from the paper on purpose.
     "small": DreamerConfig(
         deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
-        batch=8, length=10, train_every=50, train_updates=15, pretrain_updates=500,
+        batch=8, length=10, train_every=50, train_updates=15, pretrain_updates=1500,
         lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, preset="small",
     ),
     # Tests: a few milliseconds per update.
