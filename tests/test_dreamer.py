@@ -199,6 +199,30 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
     env.close()
 
 
+def test_evaluation_samples_are_reproducible_and_leave_training_rng_alone():
+    env = VirtualClutch(gym.make("NeedlePick-v0", obs_mode="dsa"), 6)
+
+    def episode(agent):
+        agent.reset()
+        obs, _ = env.reset(seed=5)
+        actions = []
+        for _ in range(30):
+            actions.append(agent.act(obs))
+            obs, *_ = env.step(actions[-1])
+        return actions
+
+    first = episode(make_agent("dreamerfd", preset="tiny", seed=1))
+    agent = make_agent("dreamerfd", preset="tiny", seed=1)
+    state = torch.get_rng_state()
+    assert episode(agent) == first
+    assert torch.equal(torch.get_rng_state(), state)
+    assert episode(agent) != first  # the next episode draws other samples
+    greedy = make_agent("dreamerfd", preset="tiny", seed=1)
+    greedy.cfg = greedy.cfg.replace(eval_sample=False)
+    assert episode(greedy) == episode(greedy)
+    env.close()
+
+
 @pytest.mark.parametrize("name, check", [
     ("dreamerv2", lambda c: not c.demos and c.bc == 0 and c.obs == "mixed"),
     ("dreamerfd-no-bc", lambda c: c.bc == 0 and c.demos),

@@ -107,6 +107,7 @@ class Dreamer(Agent):
         self.opt_critic = opt(self.critic.parameters(), cfg.lr_critic)
         self.updates = 0
         self._state = None  # acting state: (latent, previous action, step)
+        self._episodes = 0  # episodes acted in (seeds the evaluation samples)
 
     def config(self) -> dict:
         return self.cfg.to_dict()
@@ -115,6 +116,7 @@ class Dreamer(Agent):
 
     def reset(self) -> None:
         self._state = None
+        self._episodes += 1
 
     def _tensor_obs(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
         image, scalars = observation_arrays(obs, self.obs_mode)
@@ -144,7 +146,21 @@ class Dreamer(Agent):
         return action, (latent, prev, t + 1)
 
     def act(self, obs) -> int:
-        action, self._state = self._policy(obs, self._state, sample=False)
+        """An evaluation action: a sample of the policy as in training (``cfg.eval_sample``),
+        or the greedy mode of latents and actions.
+
+        Samples come from a stream seeded by (agent seed, episode, step), so an evaluation is
+        reproducible and leaves the training random state alone.
+        """
+        if not self.cfg.eval_sample:
+            action, self._state = self._policy(obs, self._state, sample=False)
+            return action
+        step = 0 if self._state is None else self._state[2]
+        seed = np.random.SeedSequence([self.seed, self._episodes, step]).generate_state(1)[0]
+        devices = [self.device] if self.device.type == "cuda" else []
+        with torch.random.fork_rng(devices=devices):
+            torch.manual_seed(int(seed))
+            action, self._state = self._policy(obs, self._state, sample=True)
         return action
 
     # ------------------------------------------------------------ learning
@@ -298,7 +314,7 @@ class Dreamer(Agent):
             "wm": self.wm.state_dict(), "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(), "slow_critic": self.slow_critic.state_dict(),
             "opt_model": self.opt_model.state_dict(), "opt_actor": self.opt_actor.state_dict(),
-            "opt_critic": self.opt_critic.state_dict(), "updates": self.updates,
+            "opt_critic": self.opt_critic.state_dict(), "updates": self.updates, "seed": self.seed,
             "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
         }
         tmp = Path(directory) / "model.pt.tmp"
@@ -315,6 +331,6 @@ class Dreamer(Agent):
         for key in ("wm", "actor", "critic", "slow_critic", "opt_model", "opt_actor",
                     "opt_critic"):
             getattr(self, key).load_state_dict(state[key])
-        self.updates = state["updates"]
+        self.updates, self.seed = state["updates"], state["seed"]
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])

@@ -48,6 +48,10 @@ class DreamerConfig:
     demos: bool = True
     obs: str = "dsa"  # "dsa" or "mixed" (mixed: image + scalars through an MLP)
     h_clutch: int = 6
+    # Evaluation acts like training, sampling latents and actions: on this task the greedy mode
+    # of a cloned policy repeats itself into loops (quick-train, small: sampled training episodes
+    # succeeded 10/48 while greedy evaluations succeeded 0/30 over the same steps).
+    eval_sample: bool = True
     preset: str = "paper"
 
     def replace(self, **changes) -> "DreamerConfig":
