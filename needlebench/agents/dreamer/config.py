@@ -48,9 +48,10 @@ class DreamerConfig:
     demos: bool = True
     obs: str = "dsa"  # "dsa" or "mixed" (mixed: image + scalars through an MLP)
     h_clutch: int = 6
-    # Evaluation acts like training, sampling latents and actions: on this task the greedy mode
-    # of a cloned policy repeats itself into loops (quick-train, small: sampled training episodes
-    # succeeded 10/48 while greedy evaluations succeeded 0/30 over the same steps).
+    # Evaluation acts like training, sampling latents and actions (False: greedy modes). Measured
+    # on quick-train with `small`: over the first 6k steps greedy evaluation looped (0/30) while
+    # sampled training episodes succeeded 10/48; the final checkpoint did 9/100 sampled against
+    # 16/100 greedy. Neither is settled; the setting is recorded in every results file.
     eval_sample: bool = True
     preset: str = "paper"
 
