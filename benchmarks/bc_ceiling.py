@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 
 import needlebench  # noqa: F401
-from needlebench.agents.dreamer.nets import MLP, ConvEncoder
+from needlebench.agents.dreamer.nets import MLP, ConvEncoder, scale_image
 from needlebench.demos import collect_demos
 from needlebench.tasks.needle_pick import N_ACTIONS
 from needlebench.tasks.wrappers import VirtualClutch
@@ -41,7 +41,7 @@ def frames(replay) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
                 images.append(ep["image"][t])
                 actions.append(ep["action"][t + 1])
                 episode.append(i)
-    x = torch.as_tensor(np.array(images)).float().div(255).sub(0.5)
+    x = scale_image(np.array(images))
     return x, torch.as_tensor(np.array(actions)).long(), np.array(episode)
 
 
@@ -76,7 +76,7 @@ def main() -> None:
             obs, _ = env.reset(seed=1_000_000 + k)
             done = False
             while not done:
-                image = torch.as_tensor(obs).float().div(255).sub(0.5)[None]
+                image = scale_image(obs)[None]
                 obs, _, terminated, truncated, info = env.step(int(policy(image).argmax()))
                 done = terminated or truncated
             wins += bool(info["is_success"])

@@ -6,6 +6,7 @@ import torch
 from needlebench.agents.base import make_agent
 from needlebench.agents.dreamer.agent import Dreamer, lambda_return
 from needlebench.agents.dreamer.config import PRESETS
+from needlebench.agents.dreamer.nets import scale_image
 from needlebench.agents.dreamer.replay import Replay, make_step
 from needlebench.agents.dreamer.rssm import (
     LayerNormGRUCell, categorical_kl, kl_balance, straight_through_sample,
@@ -155,7 +156,7 @@ def _bc_accuracy(demos, updates):
         first = e["is_first"].float()
         action = torch.nn.functional.one_hot(e["action"].long(), 10).float()
         with torch.no_grad():
-            embed = agent.wm.embed(e["image"].float().div(255).sub(0.5), e["scalars"].float())
+            embed = agent.wm.embed(scale_image(e["image"]), e["scalars"].float())
             post, _ = agent.wm.rssm.observe(embed, action * (1 - first).unsqueeze(-1), first)
             pred = agent.actor(agent.wm.rssm.feat(post)).argmax(-1)[0, :-1]
         target = e["action"][0, 1:]

@@ -1,7 +1,7 @@
 """The agent interface and the agent registry.
 
-Every agent implements :class:`Agent`, so protocols never special-case one: ``act`` (greedy,
-for evaluation), ``reset`` (at every episode start), ``train`` (the agent owns its loop and
+Every agent implements :class:`Agent`, so protocols never special-case one: ``act`` (the
+evaluation action), ``reset`` (at every episode start), ``train`` (the agent owns its loop and
 calls ``callback(env_steps)`` after every environment step, which is where the runner
 evaluates and checkpoints), ``save`` / ``load``. ``obs_mode`` and ``h_clutch`` tell the runner
 which observations and Virtual Clutch the agent's environments need.
@@ -32,7 +32,7 @@ class Agent(ABC):
 
     @abstractmethod
     def act(self, obs: Any) -> int:
-        """The greedy action for ``obs`` (evaluation)."""
+        """The action for ``obs`` in an evaluation episode."""
 
     def reset(self) -> None:
         """Called at every episode start (recurrent agents clear their state)."""

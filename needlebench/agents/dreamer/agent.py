@@ -27,7 +27,7 @@ from torch import nn
 from ...tasks.needle_pick import IDLE, N_ACTIONS
 from ..base import Agent, Callback, EnvFactory, check_checkpoint
 from .config import DreamerConfig
-from .nets import MLP, ConvDecoder, ConvEncoder
+from .nets import MLP, ConvDecoder, ConvEncoder, scale_image
 from .replay import N_SCALARS, Replay, make_step, observation_arrays
 from .rssm import RSSM, kl_balance
 
@@ -120,7 +120,7 @@ class Dreamer(Agent):
 
     def _tensor_obs(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
         image, scalars = observation_arrays(obs, self.obs_mode)
-        img = torch.as_tensor(image, device=self.device).float().div(255).sub(0.5)[None]
+        img = scale_image(torch.as_tensor(image, device=self.device))[None]
         return img, torch.as_tensor(scalars, device=self.device)[None]
 
     @torch.no_grad()
@@ -171,7 +171,7 @@ class Dreamer(Agent):
         action = F.one_hot(torch.as_tensor(raw["action"], device=d).long(), WM_ACTIONS).float()
         first = torch.as_tensor(raw["is_first"], device=d).float()
         return {
-            "image": torch.as_tensor(raw["image"], device=d).float().div(255).sub(0.5),
+            "image": scale_image(torch.as_tensor(raw["image"], device=d)),
             "scalars": torch.as_tensor(raw["scalars"], device=d).float(),
             "action": action * (1 - first).unsqueeze(-1),
             "action_index": torch.as_tensor(raw["action"], device=d).long(),

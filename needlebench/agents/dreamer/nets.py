@@ -6,6 +6,11 @@ import torch
 from torch import nn
 
 
+def scale_image(image) -> torch.Tensor:
+    """uint8 images (array or tensor) as the networks see them: float in [−0.5, 0.5]."""
+    return torch.as_tensor(image).float().div(255).sub(0.5)
+
+
 class ConvEncoder(nn.Module):
     """Four convolutions, kernel 4, stride 2, depths d·(1, 2, 4, 8), ELU: 64×64×3 → vector."""
 
