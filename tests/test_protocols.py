@@ -213,3 +213,21 @@ def test_ppo_schedule_is_aligned_to_env_steps(tmp_path):
     data = json.loads(path.read_text())
     assert [e["step"] for e in data["evaluations"]] == [20, 40, 60]
     assert results.problems(data) == []
+
+
+@pytest.mark.parametrize("agent, loss", [("ppo-state", "train/value_loss"),
+                                         ("dreamerfd", "train/demo_image_nll")])
+def test_training_scalars_reach_tensorboard(tmp_path, monkeypatch, agent, loss):
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    # 220 steps: PPO's two environments each finish an episode (horizon 100)
+    tiny = Protocol("test-tb", "test-sized", train_steps=220, eval_every=110, eval_episodes=1,
+                    demo_steps=30)
+    monkeypatch.setitem(PROTOCOLS, tiny.id, tiny)
+    train(agent, "NeedlePick-Standard-v0", tiny, 0, tmp_path, preset="tiny")
+    events = EventAccumulator(str(next(tmp_path.glob("*/tb")))).Reload()
+    tags = set(events.Tags()["scalars"])
+    assert {"eval/success_rate", loss, "episode/return", "episode/success"} <= tags
+    returns = [e.value for e in events.Scalars("episode/return")]
+    assert returns and all(-1.5 < r <= 1.0 for r in returns)

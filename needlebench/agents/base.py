@@ -3,7 +3,9 @@
 Every agent implements :class:`Agent`, so protocols never special-case one: ``act`` (the
 evaluation action), ``reset`` (at every episode start), ``train`` (the agent owns its loop and
 calls ``callback(env_steps)`` after every environment step, which is where the runner
-evaluates and checkpoints), ``save`` / ``load``. ``obs_mode`` and ``h_clutch`` tell the runner
+evaluates and checkpoints; ``callback(env_steps, scalars)`` also hands over training scalars,
+e.g. ``{"train/model_loss": 1.2, "episode/return": -0.1}``, which the runner logs to
+TensorBoard at that step), ``save`` / ``load``. ``obs_mode`` and ``h_clutch`` tell the runner
 which observations and Virtual Clutch the agent's environments need.
 """
 
@@ -18,7 +20,7 @@ from typing import Any, Callable
 import gymnasium as gym
 
 EnvFactory = Callable[[], gym.Env]
-Callback = Callable[[int], object]
+Callback = Callable[..., object]  # (env_steps, scalars: Mapping[str, float] | None = None)
 
 
 class Agent(ABC):

@@ -2,7 +2,8 @@
 
 SB3 counts steps across its vectorised environments; the callback below forwards every
 environment step to the protocol's callback, so evaluations fall on exactly the protocol's
-marks (``n_envs`` divides every mark).
+marks (``n_envs`` divides every mark), together with SB3's update losses and the mean return and
+success of the episodes that just ended.
 """
 
 from __future__ import annotations
@@ -61,13 +62,27 @@ class PPOAgent(Agent):
             self._build(venv)
         else:
             self.model.set_env(venv)
-        counted = [start_step]
+        counted, returns, pending = [start_step], np.zeros(n), {}
 
         class Forward(BaseCallback):
+            def _on_rollout_start(self) -> None:  # SB3's losses of the update just made
+                pending.update({k: float(v) for k, v in self.model.logger.name_to_value.items()
+                                if k.startswith("train/")})
+
             def _on_step(self) -> bool:
+                returns[:] += self.locals["rewards"]
+                done = np.flatnonzero(self.locals["dones"])
+                if done.size:
+                    infos = self.locals["infos"]
+                    pending.update({
+                        "episode/return": float(returns[done].mean()),
+                        "episode/success": float(np.mean([bool(infos[i].get("is_success"))
+                                                          for i in done]))})
+                    returns[done] = 0.0
                 while counted[0] < min(start_step + self.model.num_timesteps - base, steps):
                     counted[0] += 1
-                    callback(counted[0])
+                    callback(counted[0], dict(pending))
+                    pending.clear()
                 return counted[0] < steps
 
         base = self.model.num_timesteps

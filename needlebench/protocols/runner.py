@@ -13,7 +13,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Mapping
 
 import gymnasium as gym
 
@@ -123,8 +123,11 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     bar = _Progress(spec.train_steps, start, sys.stderr.isatty() if progress is None else progress)
     t0 = time.perf_counter() - elapsed
 
-    def callback(step: int) -> bool:
+    def callback(step: int, scalars: Mapping[str, float] | None = None) -> bool:
         bar.step(evaluations[-1]["success_rate"] if evaluations else None)
+        if writer is not None and scalars:
+            for key, value in scalars.items():
+                writer.add_scalar(key, value, step)
         if step not in marks:
             return False
         ev = results.evaluation(step, task, evaluate(agent, eval_env, seeds))

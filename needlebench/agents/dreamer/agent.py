@@ -208,18 +208,17 @@ class Dreamer(Agent):
 
     def update(self, replay: Replay, demos: Replay | None = None) -> dict[str, float]:
         cfg = self.cfg
-        batches = [self._batch(replay)] if len(replay) >= cfg.length else []
-        if demos is not None:
-            batches.append(self._batch(demos))
+        sources = (["policy"] if len(replay) >= cfg.length else []) + ["demo"] * (demos is not None)
+        batches = [self._batch(replay if name == "policy" else demos) for name in sources]
         autocast = torch.autocast("cuda", dtype=torch.bfloat16, enabled=self.device.type == "cuda")
         with autocast:
             losses, posts = [], []
             metrics: dict[str, float] = {}
-            for data in batches:
+            for name, data in zip(sources, batches):
                 loss, post, m = self.wm.loss(data)
                 losses.append(loss)
                 posts.append(post)
-                metrics.update(m)
+                metrics.update({f"{name}_{key}": value for key, value in m.items()})
         self._step(self.opt_model, sum(losses), self.wm)
         metrics["model_loss"] = float(sum(loss.item() for loss in losses))
 
@@ -264,6 +263,8 @@ class Dreamer(Agent):
               start_step: int = 0, demo_steps: int = 0) -> None:
         """Collect, learn every ``train_every`` steps, call ``callback`` after every step.
 
+        The callback gets the update metrics (means over each burst of updates, ``train/*``)
+        and each finished training episode's return, length and success (``episode/*``).
         Finished episodes are on disk (``run_dir/replay``), so a resumed run (``start_step``
         > 0, weights restored by the runner) keeps all of its replay but the episode that was
         running when it stopped.
@@ -281,6 +282,7 @@ class Dreamer(Agent):
         obs, _ = env.reset(seed=self.seed + start_step)
         self._add(replay, obs, IDLE, 0.0, first=True)
         state, pretrained = None, start_step > 0  # a resumed run has pretrained already
+        ret, length = 0.0, 0
         try:
             for t in range(start_step, steps):
                 action, state = self._policy(obs, state, sample=True)
@@ -288,7 +290,11 @@ class Dreamer(Agent):
                 executed = IDLE if info.get("clutch_engaged") else action
                 done = terminated or truncated
                 self._add(replay, obs, executed, reward, last=done, terminal=terminated)
+                ret, length, scalars = ret + float(reward), length + 1, {}
                 if done:
+                    scalars = {"episode/return": ret, "episode/length": length,
+                               "episode/success": float(bool(info.get("is_success")))}
+                    ret, length = 0.0, 0
                     obs, _ = env.reset()
                     state = None
                     self._add(replay, obs, IDLE, 0.0, first=True)
@@ -296,9 +302,10 @@ class Dreamer(Agent):
                     n = cfg.train_updates
                     if not pretrained:
                         n, pretrained = cfg.pretrain_updates, True
-                    for _ in range(n):
-                        self.update(replay, demos)
-                callback(t + 1)
+                    burst = [self.update(replay, demos) for _ in range(n)]
+                    scalars.update({f"train/{key}": float(np.mean([m[key] for m in burst if key in m]))
+                                    for key in burst[-1]})
+                callback(t + 1, scalars)
         finally:
             env.close()
 
