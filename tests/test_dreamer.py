@@ -173,9 +173,9 @@ def test_bc_learns_demo_actions(tiny_demos):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="issue 5 open: 0.70 after 2,000 updates (measured before the "
-                          "demonstrator was reordered); a supervised single-frame cloner reaches "
-                          "0.58 (benchmarks/bc_ceiling.py)", strict=False)
+@pytest.mark.xfail(reason="issue 5 open: measured 0.58 after 2,000 updates (majority 0.23); "
+                          "the demonstrator itself keeps its action only 88 % of the time with "
+                          "the tip read to 0.25 mm (benchmarks/demo_sensitivity.py)", strict=False)
 def test_bc_alone_reaches_90_percent_on_held_out_demo_steps(tiny_demos):
     accuracy, _ = _bc_accuracy(tiny_demos, 2000)
     assert accuracy >= 0.9
