@@ -1,3 +1,5 @@
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -199,6 +201,39 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
     with pytest.raises(ValueError, match="not 'dreamerv2'"):
         make_agent("dreamerv2", preset="tiny").load(tmp_path)
     env.close()
+
+
+def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkeypatch):
+    from needlebench.protocols.runner import train
+    from needlebench.protocols.specs import PROTOCOLS, Protocol
+
+    spec = Protocol("test-resume", "test-sized", train_steps=240, eval_every=120,
+                    eval_episodes=1, demo_steps=30)
+    monkeypatch.setitem(PROTOCOLS, spec.id, spec)
+    update = Dreamer.update
+
+    def killed(self, *args):  # Ctrl-C in the update at step 180, after the mark at 120
+        if self.updates == 18:
+            raise KeyboardInterrupt
+        return update(self, *args)
+
+    monkeypatch.setattr(Dreamer, "update", killed)
+    with pytest.raises(SystemExit, match="checkpoint at step 120"):
+        train("dreamerfd", "NeedlePick-Standard-v0", spec, 0, tmp_path, preset="tiny")
+    run = next(p for p in tmp_path.iterdir() if p.is_dir())
+    before = {p.relative_to(run): p.read_bytes() for p in run.glob("*/ep-*.npz")}
+    assert any(p.parts[0] == "replay" for p in before) and any(p.parts[0] == "demos" for p in before)
+
+    monkeypatch.setattr(Dreamer, "update", update)
+    data = json.loads(train("dreamerfd", "NeedlePick-Standard-v0", spec, 0, tmp_path,
+                            preset="tiny").read_text())
+    assert [e["step"] for e in data["evaluations"]] == [120, 240]
+    assert all((run / p).read_bytes() == b for p, b in before.items())  # kept, not re-collected
+    resumed = make_agent("dreamerfd", preset="tiny")
+    resumed.load(run / "checkpoint")
+    # 2 pretraining updates at step 10, then 1 every 10 steps: the weights and the update
+    # count came back from the checkpoint (a fresh agent would end with 12).
+    assert resumed.updates == 2 + 23
 
 
 def test_evaluation_samples_are_reproducible_and_leave_training_rng_alone():
