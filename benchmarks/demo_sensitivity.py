@@ -55,7 +55,8 @@ def main() -> None:
     env.close()
     print(f"{args.task}: {steps} demonstrator steps, {args.draws} draws each")
     for sigma in SIGMAS_MM:
-        print(f"tip error σ = {sigma:4.2f} mm: action agreement {agree[sigma] / (steps * args.draws):.3f}")
+        share = agree[sigma] / (steps * args.draws)
+        print(f"tip error σ = {sigma:4.2f} mm: action agreement {share:.3f}")
 
 
 if __name__ == "__main__":

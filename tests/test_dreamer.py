@@ -222,7 +222,7 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
         train("dreamerfd", "NeedlePick-Standard-v0", spec, 0, tmp_path, preset="tiny")
     run = next(p for p in tmp_path.iterdir() if p.is_dir())
     before = {p.relative_to(run): p.read_bytes() for p in run.glob("*/ep-*.npz")}
-    assert any(p.parts[0] == "replay" for p in before) and any(p.parts[0] == "demos" for p in before)
+    assert {p.parts[0] for p in before} == {"replay", "demos"}
 
     monkeypatch.setattr(Dreamer, "update", update)
     data = json.loads(train("dreamerfd", "NeedlePick-Standard-v0", spec, 0, tmp_path,

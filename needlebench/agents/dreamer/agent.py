@@ -303,8 +303,9 @@ class Dreamer(Agent):
                     if not pretrained:
                         n, pretrained = cfg.pretrain_updates, True
                     burst = [self.update(replay, demos) for _ in range(n)]
-                    scalars.update({f"train/{key}": float(np.mean([m[key] for m in burst if key in m]))
-                                    for key in burst[-1]})
+                    for key in burst[-1]:
+                        mean = np.mean([m[key] for m in burst if key in m])
+                        scalars[f"train/{key}"] = float(mean)
                 callback(t + 1, scalars)
         finally:
             env.close()
