@@ -1,3 +1,4 @@
+import importlib.util
 import json
 
 import gymnasium as gym
@@ -224,16 +225,28 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
     before = {p.relative_to(run): p.read_bytes() for p in run.glob("*/ep-*.npz")}
     assert {p.parts[0] for p in before} == {"replay", "demos"}
 
-    monkeypatch.setattr(Dreamer, "update", update)
+    calls = []
+
+    def counted(self, *args):
+        calls.append(self.updates)
+        return update(self, *args)
+
+    monkeypatch.setattr(Dreamer, "update", counted)
     data = json.loads(train("dreamerfd", "NeedlePick-Standard-v0", spec, 0, tmp_path,
                             preset="tiny").read_text())
     assert [e["step"] for e in data["evaluations"]] == [120, 240]
-    assert all((run / p).read_bytes() == b for p, b in before.items())  # kept, not re-collected
-    resumed = make_agent("dreamerfd", preset="tiny")
-    resumed.load(run / "checkpoint")
-    # 2 pretraining updates at step 10, then 1 every 10 steps: the weights and the update
-    # count came back from the checkpoint (a fresh agent would end with 12).
-    assert resumed.updates == 2 + 23
+    # 2 pretraining updates at step 10, then 1 every 10 steps: the rerun made only the 12 of
+    # steps 130-240, starting from the 13 restored with the checkpoint's weights.
+    assert calls == list(range(13, 25))
+    after = {p.relative_to(run) for p in run.glob("*/ep-*.npz")}
+    assert set(before) < after  # kept and added to, not collected again
+    assert all((run / p).read_bytes() == b for p, b in before.items())
+    if importlib.util.find_spec("tensorboard"):  # steps logged twice are purged on resume
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+        steps = [e.step for e in EventAccumulator(str(run / "tb")).Reload()
+                 .Scalars("train/model_loss")]
+        assert steps == sorted(set(steps)) and steps[-1] == 240
 
 
 def test_evaluation_samples_are_reproducible_and_leave_training_rng_alone():

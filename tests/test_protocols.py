@@ -229,5 +229,8 @@ def test_training_scalars_reach_tensorboard(tmp_path, monkeypatch, agent, loss):
     events = EventAccumulator(str(next(tmp_path.glob("*/tb")))).Reload()
     tags = set(events.Tags()["scalars"])
     assert {"eval/success_rate", loss, "episode/return", "episode/success"} <= tags
+    # a failure sums at most -0.001 a step and -0.1 at the timeout; a success gets +1
     returns = [e.value for e in events.Scalars("episode/return")]
-    assert returns and all(-1.5 < r <= 1.0 for r in returns)
+    assert returns and all(r <= -0.1 - 99 * 0.001 + 1e-6 or r > 0 for r in returns)
+    lengths = [e.value for e in events.Scalars("episode/length")]
+    assert len(lengths) == len(returns) and all(1 <= n <= 100 for n in lengths)

@@ -15,12 +15,17 @@ import json
 import os
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping, Protocol
 
 import gymnasium as gym
 
 EnvFactory = Callable[[], gym.Env]
-Callback = Callable[..., object]  # (env_steps, scalars: Mapping[str, float] | None = None)
+
+
+class Callback(Protocol):
+    """The runner's hook, called after every environment step (see the module docstring)."""
+
+    def __call__(self, env_steps: int, scalars: Mapping[str, float] | None = None) -> object: ...
 
 
 class Agent(ABC):

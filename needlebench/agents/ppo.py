@@ -62,27 +62,32 @@ class PPOAgent(Agent):
             self._build(venv)
         else:
             self.model.set_env(venv)
-        counted, returns, pending = [start_step], np.zeros(n), {}
+        counted, returns, lengths, pending = [start_step], np.zeros(n), np.zeros(n, int), {}
 
         class Forward(BaseCallback):
             def _on_rollout_start(self) -> None:  # SB3's losses of the update just made
-                pending.update({k: float(v) for k, v in self.model.logger.name_to_value.items()
-                                if k.startswith("train/")})
+                log = self.model.logger
+                pending.update({k: float(v) for k, v in log.name_to_value.items()
+                                if k.startswith("train/")
+                                and "tensorboard" not in log.name_to_excluded.get(k, ())})
 
             def _on_step(self) -> bool:
                 returns[:] += self.locals["rewards"]
+                lengths[:] += 1
                 done = np.flatnonzero(self.locals["dones"])
-                if done.size:
+                if done.size:  # episodes ending on the same vectorised step are averaged
                     infos = self.locals["infos"]
                     pending.update({
                         "episode/return": float(returns[done].mean()),
+                        "episode/length": float(lengths[done].mean()),
                         "episode/success": float(np.mean([bool(infos[i].get("is_success"))
                                                           for i in done]))})
-                    returns[done] = 0.0
-                while counted[0] < min(start_step + self.model.num_timesteps - base, steps):
+                    returns[done], lengths[done] = 0.0, 0
+                end = min(start_step + self.model.num_timesteps - base, steps)
+                while counted[0] < end:
                     counted[0] += 1
-                    callback(counted[0], dict(pending))
-                    pending.clear()
+                    callback(counted[0], pending if counted[0] == end else None)
+                pending.clear()
                 return counted[0] < steps
 
         base = self.model.num_timesteps

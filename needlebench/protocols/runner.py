@@ -32,7 +32,7 @@ def env_factory(task: str, agent: Agent) -> Callable[[], gym.Env]:
 
 
 def evaluate(agent: Agent, env: gym.Env, seeds: list[int]) -> list[dict]:
-    """One episode per seed, greedy actions; returns the per-episode records."""
+    """One episode per seed, actions from ``agent.act``; returns the per-episode records."""
     agent.bind(env)
     episodes = []
     for seed in seeds:
@@ -119,7 +119,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     eval_env = make_env()
     seeds = spec.eval_seeds(seed)
     marks = set(spec.eval_steps())
-    writer = _tensorboard(run_dir)
+    writer = _tensorboard(run_dir, start)
     bar = _Progress(spec.train_steps, start, sys.stderr.isatty() if progress is None else progress)
     t0 = time.perf_counter() - elapsed
 
@@ -218,9 +218,10 @@ def _train_task(checkpoint: Path) -> str:
     return match.group(1) if match else "NeedlePick-Standard-v0"
 
 
-def _tensorboard(run_dir: Path):
+def _tensorboard(run_dir: Path, start: int):
+    """A writer for the run's scalars; a resumed run drops what was logged after ``start``."""
     try:
         from torch.utils.tensorboard import SummaryWriter
     except ImportError:  # tensorboard not installed: scalars stay in progress.json
         return None
-    return SummaryWriter(str(run_dir / "tb"))
+    return SummaryWriter(str(run_dir / "tb"), purge_step=start + 1 if start else None)

@@ -208,7 +208,9 @@ class Dreamer(Agent):
 
     def update(self, replay: Replay, demos: Replay | None = None) -> dict[str, float]:
         cfg = self.cfg
-        sources = (["policy"] if len(replay) >= cfg.length else []) + ["demo"] * (demos is not None)
+        sources = ["policy"] if len(replay) >= cfg.length else []
+        if demos is not None:
+            sources.append("demo")
         batches = [self._batch(replay if name == "policy" else demos) for name in sources]
         autocast = torch.autocast("cuda", dtype=torch.bfloat16, enabled=self.device.type == "cuda")
         with autocast:
