@@ -2,8 +2,8 @@
 
 SB3 counts steps across its vectorised environments; the callback below forwards every
 environment step to the protocol's callback, so evaluations fall on exactly the protocol's
-marks (``n_envs`` divides every mark), together with SB3's update losses and the mean return and
-success of the episodes that just ended.
+marks (``n_envs`` divides every mark), together with SB3's update losses and the mean return,
+length and success of the episodes that just ended.
 """
 
 from __future__ import annotations

@@ -123,18 +123,20 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     bar = _Progress(spec.train_steps, start, sys.stderr.isatty() if progress is None else progress)
     t0 = time.perf_counter() - elapsed
 
+    def log(step: int, scalars: Mapping[str, float] | None) -> None:
+        if writer is not None:
+            for key, value in (scalars or {}).items():
+                writer.add_scalar(key, value, step)
+
     def callback(step: int, scalars: Mapping[str, float] | None = None) -> bool:
         bar.step(evaluations[-1]["success_rate"] if evaluations else None)
-        if writer is not None and scalars:
-            for key, value in scalars.items():
-                writer.add_scalar(key, value, step)
+        log(step, scalars)
         if step not in marks:
             return False
         ev = results.evaluation(step, task, evaluate(agent, eval_env, seeds))
         evaluations.append(ev)
+        log(step, {"eval/success_rate": ev["success_rate"], "eval/mean_return": ev["mean_return"]})
         if writer is not None:
-            writer.add_scalar("eval/success_rate", ev["success_rate"], step)
-            writer.add_scalar("eval/mean_return", ev["mean_return"], step)
             writer.flush()
         agent.save(run_dir / "checkpoint")
         results.write_atomic(state_file, {"step": step, "evaluations": evaluations,

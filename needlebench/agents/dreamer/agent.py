@@ -208,10 +208,10 @@ class Dreamer(Agent):
 
     def update(self, replay: Replay, demos: Replay | None = None) -> dict[str, float]:
         cfg = self.cfg
-        sources = ["policy"] if len(replay) >= cfg.length else []
+        sources = {"policy": replay} if len(replay) >= cfg.length else {}
         if demos is not None:
-            sources.append("demo")
-        batches = [self._batch(replay if name == "policy" else demos) for name in sources]
+            sources["demo"] = demos
+        batches = [self._batch(source) for source in sources.values()]
         autocast = torch.autocast("cuda", dtype=torch.bfloat16, enabled=self.device.type == "cuda")
         with autocast:
             losses, posts = [], []
