@@ -21,7 +21,7 @@ import torch.nn.functional as F
 
 import needlebench  # noqa: F401
 from needlebench.agents.dreamer.nets import MLP, ConvEncoder, scale_image
-from needlebench.demos import collect_demos
+from needlebench.agents.demos import collect_demos
 from needlebench.tasks.needle_pick import N_ACTIONS
 from needlebench.tasks.wrappers import VirtualClutch
 

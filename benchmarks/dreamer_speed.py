@@ -1,28 +1,44 @@
 """DreamerfD training speed: gradient updates per second and policy-step latency per preset.
 
     python benchmarks/dreamer_speed.py [--presets tiny small paper] [--device cpu|cuda]
+    python benchmarks/dreamer_speed.py --compare [--baseline f6fb566] [--rounds 3]
 
 Batches come from a small synthetic replay of DSA-shaped episodes (speed does not depend on
 content); an update includes the policy and demonstration batches, as in DreamerfD.
+
+``--compare`` checks the ``--baseline`` commit (default: the last commit before the faster
+update) out in a temporary git worktree and times it and this checkout alternately, each in a
+fresh process with the same preset, threads and update count, then prints the median
+updates/s of each and their ``ratio``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-import numpy as np
-import torch
-
-from needlebench.agents.dreamer.agent import Dreamer
-from needlebench.agents.dreamer.config import preset
-from needlebench.agents.dreamer.replay import Replay
+ROOT = Path(__file__).resolve().parents[1]
+BASELINE = "f6fb566"  # the update before issue 11 (two world-model passes, eager sampling)
+DEFAULT_UPDATES = {"tiny": 50, "small": 20, "paper": 3}
 
 
-def synthetic_replay(steps: int = 400, seed: int = 0) -> Replay:
+def synthetic_replay(steps: int = 400, seed: int = 0):
+    import numpy as np
+
+    try:
+        from needlebench.agents.replay import Replay
+    except ImportError:  # the baseline commit's location
+        from needlebench.agents.dreamer.replay import Replay
     rng = np.random.default_rng(seed)
     replay = Replay()
-    for start in range(0, steps, 50):
+    for _ in range(0, steps, 50):
         n = 50
         replay.add_episode({
             "image": rng.integers(0, 255, (n, 64, 64, 3), dtype=np.uint8),
@@ -35,6 +51,12 @@ def synthetic_replay(steps: int = 400, seed: int = 0) -> Replay:
 
 
 def measure(name: str, device: str, updates: int) -> tuple[float, float]:
+    import numpy as np
+    import torch
+
+    from needlebench.agents.dreamer.agent import Dreamer
+    from needlebench.agents.dreamer.config import preset
+
     agent = Dreamer(preset(name), device=device)
     replay = synthetic_replay()
     agent.update(replay, replay)  # warm-up (allocations, cuDNN autotuning)
@@ -56,17 +78,70 @@ def measure(name: str, device: str, updates: int) -> tuple[float, float]:
     return ups, latency
 
 
+def _worker(tree: Path, name: str, device: str, updates: int, threads: int) -> dict:
+    """Time one preset in a fresh process that imports needlebench from ``tree``."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    code = ("import json, sys, torch; torch.set_num_threads(%d); sys.path.insert(0, %r); "
+            "import dreamer_speed as b, needlebench; u, a = b.measure(%r, %r, %d); "
+            "print(json.dumps({'ups': u, 'act_ms': a, 'module': needlebench.__file__}))"
+            % (threads, str(ROOT / "benchmarks"), name, device, updates))
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tree, capture_output=True,
+                         text=True, check=True).stdout
+    result = json.loads(out.strip().splitlines()[-1])
+    assert Path(result["module"]).resolve().is_relative_to(tree.resolve()), result["module"]
+    return result
+
+
+def compare(presets: list[str], baseline: str, rounds: int, updates: int, device: str,
+            threads: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "baseline"
+        subprocess.run(["git", "worktree", "add", "--detach", "-q", str(tree), baseline],
+                       cwd=ROOT, check=True)
+        try:
+            print(f"baseline {baseline} (worktree) against this checkout; device {device}, "
+                  f"{threads} torch threads, {rounds} alternating rounds per preset")
+            for name in presets:
+                n = updates or DEFAULT_UPDATES[name]
+                runs: dict[str, list[dict]] = {"baseline": [], "current": []}
+                for _ in range(rounds):
+                    runs["baseline"].append(_worker(tree, name, device, n, threads))
+                    runs["current"].append(_worker(ROOT, name, device, n, threads))
+                med = {side: statistics.median(r["ups"] for r in rs) for side, rs in runs.items()}
+                act = {side: statistics.median(r["act_ms"] for r in rs)
+                       for side, rs in runs.items()}
+                print(f"{name:6s} baseline {med['baseline']:7.2f} updates/s "
+                      f"({act['baseline']:.2f} ms/act)  current {med['current']:7.2f} updates/s "
+                      f"({act['current']:.2f} ms/act)  ratio {med['current'] / med['baseline']:.2f}")
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT,
+                           check=False)
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    import torch
+
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--presets", nargs="+", default=["tiny", "small", "paper"])
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--updates", type=int, default=0, help="per preset (0: by preset)")
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads(),
+                        help="torch threads (default: torch's own, one per core)")
+    parser.add_argument("--compare", action="store_true",
+                        help="time --baseline and this checkout alternately; print the ratio")
+    parser.add_argument("--baseline", default=BASELINE)
+    parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
-    default = {"tiny": 50, "small": 20, "paper": 3 if args.device == "cpu" else 100}
+    if args.compare:
+        compare(args.presets, args.baseline, args.rounds, args.updates, args.device, args.threads)
+        return
+    torch.set_num_threads(args.threads)
     print(f"device {args.device}, torch {torch.__version__}, threads {torch.get_num_threads()}")
     print(f"{'preset':8s} {'updates/s':>10s} {'act ms':>8s}")
     for name in args.presets:
-        ups, latency = measure(name, args.device, args.updates or default[name])
+        n = args.updates or (DEFAULT_UPDATES[name] if args.device == "cpu" else 100)
+        ups, latency = measure(name, args.device, n)
         print(f"{name:8s} {ups:10.2f} {latency:8.2f}")
 
 

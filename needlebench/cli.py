@@ -15,9 +15,36 @@ def _fail(message: str) -> int:
     return 2
 
 
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments: one line on stderr (``needlebench run: error: ...``), exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _count(minimum: int):
+    """An argparse type: an integer of at least ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        if value >= 2**31:
+            raise argparse.ArgumentTypeError(f"must be below 2**31, got {value}")
+        return value
+    return parse
+
+
+def _path(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path")
+    return text
+
+
 def _list(args: argparse.Namespace) -> int:
-    from .agents._registry import DREAMER_VARIANTS
-    from .agents.base import AGENTS
+    from .agents.base import agent_specs
     from .protocols.specs import PROTOCOLS
     from .tasks.registry import TASKS
 
@@ -25,9 +52,9 @@ def _list(args: argparse.Namespace) -> int:
     for task_id, kwargs in TASKS.items():
         print(f"  {task_id:34s} {', '.join(f'{k}={v}' for k, v in kwargs.items())}")
     print("agents:")
-    for name in sorted(AGENTS):
-        kind = "DreamerV2 family" if name in DREAMER_VARIANTS else "baseline"
-        print(f"  {name:34s} {kind}")
+    for name, spec in sorted(agent_specs().items()):
+        presets = f"presets: {', '.join(spec.presets)}" if spec.presets else "no presets"
+        print(f"  {name:34s} {spec.family}; {presets}")
     print("protocols:")
     for spec in PROTOCOLS.values():
         print(f"  {spec.id:34s} {spec.description}")
@@ -35,10 +62,11 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .agents.base import parse_set
     from .protocols.runner import train
 
     path = train(args.agent, args.task, args.protocol, args.seed, args.out, preset=args.preset,
-                 device=args.device)
+                 device=args.device, overrides=parse_set(args.set))
     return _report(path)
 
 
@@ -67,8 +95,11 @@ def _eval(args: argparse.Namespace) -> int:
 def _demos(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    from .demos import collect_demos, export_minari
+    from .agents.demos import collect_demos, export_minari
     from .tasks.wrappers import VirtualClutch
+
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        return _fail(f"demos: --out {args.out!r} is a file, not a directory")
 
     def make():
         env = gym.make(args.task, obs_mode=args.obs_mode)
@@ -77,7 +108,7 @@ def _demos(args: argparse.Namespace) -> int:
     replay = collect_demos(make, args.steps, Path(args.out), args.obs_mode, seed=args.seed)
     print(f"{len(replay)} demonstration steps in {replay.n_episodes} episodes -> {args.out}")
     if args.minari:
-        path = export_minari(replay, args.minari, Path(args.out) / "minari", args.task)
+        path = export_minari(replay, args.minari)
         print(f"Minari dataset {args.minari!r} -> {path}")
     return 0
 
@@ -105,42 +136,56 @@ def _render(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".png"):
         return _fail(f"render: --out must end in .gif or .png, got {args.out!r}")
-    if not out.parent.exists():
-        return _fail(f"render: directory {str(out.parent)!r} does not exist")
+    if not out.parent.is_dir():
+        return _fail(f"render: {str(out.parent)!r} is not a directory")
+    if args.size > 2048:
+        return _fail(f"render: --size must be at most 2048, got {args.size}")
     print(render_episode(args.task, out, seed=args.seed, size=args.size, obs_mode=args.obs_mode))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="needlebench", description="needle-picking benchmark")
-    sub = parser.add_subparsers(dest="command", required=True)
+    from .agents.base import agent_specs
+    from .protocols.specs import PROTOCOLS
+
+    agents = sorted(agent_specs())
+    presets = sorted({p for spec in agent_specs().values() for p in spec.presets})
+    parser = _Parser(prog="needlebench", description="needle-picking benchmark")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("list", help="list tasks, agents and protocols").set_defaults(func=_list)
 
     r = sub.add_parser("run", help="train an agent under a protocol and write a results file")
-    r.add_argument("--agent", default="dreamerfd")
+    r.add_argument("--agent", default="dreamerfd", choices=agents)
     r.add_argument("--task", default="NeedlePick-Standard-v0")
-    r.add_argument("--protocol", default="quick-train")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--out", default="runs")
-    r.add_argument("--preset", default=None, help="agent preset (default: by device)")
+    r.add_argument("--protocol", default="quick-train",
+                   choices=[p.id for p in PROTOCOLS.values() if p.trains])
+    r.add_argument("--seed", type=_count(0), default=0)
+    r.add_argument("--out", type=_path, default="runs")
+    r.add_argument("--preset", default=None, choices=presets,
+                   help="agent preset (default: the protocol's, else paper with CUDA, small "
+                        "without; PPO: default)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change one hyperparameter of the preset (repeatable), e.g. --set "
+                        "batch=16; unknown keys are refused with the valid ones")
     r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     r.set_defaults(func=_run)
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness)")
     e.add_argument("--checkpoint", required=True)
-    e.add_argument("--protocol", default="paper-transfer")
-    e.add_argument("--out", default="runs")
-    e.add_argument("--seed", type=int, default=None, help="default: the training seed")
+    e.add_argument("--protocol", default="paper-transfer",
+                   choices=[p.id for p in PROTOCOLS.values() if not p.trains])
+    e.add_argument("--out", type=_path, default="runs")
+    e.add_argument("--seed", type=_count(0), default=None, help="default: the training seed")
     e.add_argument("--device", default=None)
     e.set_defaults(func=_eval)
 
     d = sub.add_parser("demos", help="record scripted demonstrations (lossless .npz episodes)")
     d.add_argument("--task", default="NeedlePick-Standard-v0")
-    d.add_argument("--steps", type=int, default=8000)
+    d.add_argument("--steps", type=_count(1), default=8000)
     d.add_argument("--obs-mode", default="dsa", choices=["dsa", "mixed"])
-    d.add_argument("--h-clutch", type=int, default=6)
-    d.add_argument("--seed", type=int, default=10_000)
-    d.add_argument("--out", default="demos")
+    d.add_argument("--h-clutch", type=_count(0), default=6)
+    d.add_argument("--seed", type=_count(0), default=10_000)
+    d.add_argument("--out", type=_path, default="demos")
     d.add_argument("--minari", default=None, metavar="DATASET_ID",
                    help="also write a Minari dataset, e.g. needlebench/standard-dsa-v0")
     d.set_defaults(func=_demos)
@@ -152,15 +197,17 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("render", help="render a scripted-demonstrator episode to GIF or PNG")
     g.add_argument("--task", default="NeedlePick-Standard-v0")
     g.add_argument("--out", default="episode.gif", help="a .gif (animation) or .png (key frames)")
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--size", type=int, default=320, help="frame size in pixels")
+    g.add_argument("--seed", type=_count(0), default=0)
+    g.add_argument("--size", type=_count(16), default=320, help="frame size in pixels")
     g.add_argument("--obs-mode", choices=["rgb", "dsa"], default="rgb",
                    help="rgb: the camera; dsa: RGB, depth and the three DSA channels side by side")
     g.set_defaults(func=_render)
 
     from .leaderboard.cli import add_subcommands
+    from .sweep.cli import add_subcommands as add_sweep
 
     add_subcommands(sub)
+    add_sweep(sub)
     return parser
 
 

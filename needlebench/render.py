@@ -10,6 +10,7 @@ import numpy as np
 from PIL import Image
 
 from .agents.scripted import ScriptedAgent
+from .atomic import atomic_path
 from .tasks import dsa
 
 PANELS = {"rgb": "camera RGB", "dsa": "RGB | depth | DSA channels 0, 1, 2"}
@@ -59,15 +60,15 @@ def render_episode(task: str, out: str | os.PathLike, seed: int = 0, size: int =
         done = terminated or truncated
     env.close()
     out = Path(out)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    if out.suffix.lower() == ".gif":
-        images = [Image.fromarray(f) for f in frames] + [Image.fromarray(frames[-1])] * 5
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100,
-                       loop=0, optimize=True)
-    else:
-        keys = np.linspace(0, len(frames) - 1, 4).round().astype(int)
-        stack = 0 if obs_mode == "dsa" else 1  # DSA panels are wide: stack key frames downwards
-        Image.fromarray(np.concatenate([frames[k] for k in keys], axis=stack)).save(tmp, format="PNG")
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        if out.suffix.lower() == ".gif":
+            images = [Image.fromarray(f) for f in frames] + [Image.fromarray(frames[-1])] * 5
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                           duration=100, loop=0, optimize=True)
+        else:
+            keys = np.linspace(0, len(frames) - 1, 4).round().astype(int)
+            stack = 0 if obs_mode == "dsa" else 1  # DSA panels are wide: stack key frames down
+            Image.fromarray(np.concatenate([frames[k] for k in keys], axis=stack)).save(
+                tmp, format="PNG")
     result = "success" if info.get("is_success") else "failure"
     return f"{task} seed {seed}: {result} in {steps} steps -> {out}"

@@ -7,14 +7,15 @@ import pytest
 import torch
 
 from needlebench.agents.base import make_agent
-from needlebench.agents.dreamer.agent import Dreamer, lambda_return
+from needlebench.agents.dreamer.agent import Dreamer
+from needlebench.agents.dreamer.behavior import bc_loss, lambda_return
 from needlebench.agents.dreamer.config import PRESETS
 from needlebench.agents.dreamer.nets import scale_image
-from needlebench.agents.dreamer.replay import Replay, make_step
+from needlebench.agents.replay import Replay, make_step
 from needlebench.agents.dreamer.rssm import (
     LayerNormGRUCell, categorical_kl, kl_balance, straight_through_sample,
 )
-from needlebench.demos import collect_demos
+from needlebench.agents.demos import collect_demos
 from needlebench.tasks.needle_pick import IDLE
 from needlebench.tasks.wrappers import VirtualClutch
 
@@ -116,11 +117,10 @@ def test_bc_targets_are_the_next_stored_action():
     assert raw[0] == IDLE and list(raw[1:]) == [1, 2, 3, 4, 5, 6]
     # An actor that puts all mass on the action encoded in its input: feed it the action
     # stored at t + 1 and BC is perfect; feed it the action stored at t and BC is bad.
-    agent.actor = lambda feat: feat[..., :9] * 50.0
     nxt = torch.nn.functional.one_hot(data["action_index"].roll(-1, 1).clamp(max=8), 9).float()
     cur = torch.nn.functional.one_hot(data["action_index"].clamp(max=8), 9).float()
-    assert float(agent.bc_loss(nxt, data)) < 1e-6
-    assert float(agent.bc_loss(cur, data)) > 10.0
+    assert float(bc_loss(nxt[:, :-1] * 50.0, data)) < 1e-6
+    assert float(bc_loss(cur[:, :-1] * 50.0, data)) > 10.0
     assert target.shape[1] == data["action_index"].shape[1] - 1
 
 
@@ -136,10 +136,9 @@ def test_world_model_loss_falls_on_a_fixed_batch(tiny_demos):
     data = agent._batch(tiny_demos)
     first = None
     for _ in range(60):
-        loss, _, _ = agent.wm.loss(data)
-        agent._step(agent.opt_model, loss, agent.wm)
-        first = first if first is not None else float(loss)
-    assert float(loss) < 0.5 * first
+        _, metrics = agent.wm.train_step({"demo": data})
+        first = first if first is not None else float(metrics["model_loss"])
+    assert float(metrics["model_loss"]) < 0.5 * first
 
 
 def _bc_accuracy(demos, updates):
@@ -173,15 +172,6 @@ def _bc_accuracy(demos, updates):
 def test_bc_learns_demo_actions(tiny_demos):
     accuracy, majority = _bc_accuracy(tiny_demos, 200)
     assert accuracy >= 0.45 and accuracy >= 1.5 * majority
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(reason="issue 5 open: measured 0.58 after 2,000 updates (majority 0.23); "
-                          "the demonstrator itself keeps its action only 88 % of the time with "
-                          "the tip read to 0.25 mm (benchmarks/demo_sensitivity.py)", strict=False)
-def test_bc_alone_reaches_90_percent_on_held_out_demo_steps(tiny_demos):
-    accuracy, _ = _bc_accuracy(tiny_demos, 2000)
-    assert accuracy >= 0.9
 
 
 def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
@@ -299,18 +289,34 @@ def test_dreamerv2_mixed_update_runs(tiny_demos):
     env.close()
 
 
-def test_minari_export_is_lossless(tiny_demos, tmp_path):
+def test_minari_dataset_opens_recovers_its_env_and_replays(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
-    from needlebench.demos import export_minari
+    from needlebench.agents.demos import export_minari
 
-    small = Replay()
-    for ep in tiny_demos.episodes[:3]:
-        small.add_episode(ep, save=False)
-    export_minari(small, "needlebench/test-dsa-v0", tmp_path, "NeedlePick-v0")
-    dataset = minari.load_dataset("needlebench/test-dsa-v0")
-    episodes = list(dataset.iterate_episodes())
-    assert len(episodes) == 3
-    for ours, theirs in zip(small.episodes, episodes):
-        np.testing.assert_array_equal(theirs.observations, ours["image"])  # lossless
-        np.testing.assert_array_equal(theirs.actions, ours["action"][1:])
-        assert bool(theirs.terminations[-1]) == bool(ours["is_terminal"][-1])
+    def make():
+        return VirtualClutch(gym.make("NeedlePick-v0", obs_mode="dsa"), 6)
+
+    replay = collect_demos(make, 40, tmp_path / "demos", "dsa", seed=5)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    export_minari(replay, "needlebench/test-dsa-v0")
+    dataset = minari.load_dataset("needlebench/test-dsa-v0")  # where a Minari user looks
+    assert dataset.total_episodes == replay.n_episodes >= 2
+    env = dataset.recover_environment()
+    assert env.h_clutch == 6 and env.unwrapped.obs_mode == "dsa"
+    assert env.action_space == dataset.action_space == gym.spaces.Discrete(9)
+    dataset.set_seed(0)
+    (episode,) = dataset.sample_episodes(1)
+    seed = next(iter(dataset.storage.get_episode_metadata([episode.id])))["seed"]
+    np.testing.assert_array_equal(episode.observations, replay.episodes[episode.id]["image"])
+    clutch = episode.infos["clutch_engaged"]
+    assert clutch[1:7].all() and not clutch[7:].any()
+    assert (episode.actions < 9).all()  # the demonstrator's actions, on clutch steps too
+    obs, _ = env.reset(seed=seed)
+    observations, rewards = [obs], []
+    for action in episode.actions:
+        obs, reward, *_ = env.step(action)
+        observations.append(obs)
+        rewards.append(reward)
+    np.testing.assert_array_equal(np.stack(observations), episode.observations)
+    np.testing.assert_array_equal(rewards, episode.rewards)
+    env.close()

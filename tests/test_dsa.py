@@ -6,7 +6,7 @@ import pytest
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.tasks import dsa
 from needlebench.tasks.fsm import FSMState
-from needlebench.tasks.needle_pick import NeedlePickEnv
+from needlebench.tasks.needle_pick import TOGGLE, X_MINUS, X_PLUS, Z_MINUS, Z_PLUS, NeedlePickEnv
 from needlebench.tasks.wrappers import DSAObservation, MixedObservation, VirtualClutch
 
 
@@ -114,12 +114,12 @@ def test_fast_and_exact_agree_over_50_states():
 def test_scalar_rows(renderer):
     env = NeedlePickEnv(obs_mode="dsa", dsa_renderer=renderer, image_size=200)
     env.reset(seed=0, options={"gripper_pose": (19.0, 0.0, 10.0, 0.0)})
-    obs, *_ = env.step(8)  # close the jaw
+    obs, *_ = env.step(TOGGLE)  # close the jaw
     assert np.all(obs[0, :, 0] == 255) and np.all(obs[1, :, 0] == 0)
-    obs, *_, info = env.step(1)  # x+ leaves the workspace
+    obs, *_, info = env.step(X_PLUS)  # leaves the workspace
     assert info["fsm_state"] == FSMState.OUT_OF_WORKSPACE
     assert np.all(obs[1, :, 0] == 85) and np.all(obs[0, :, 0] == 255)
-    obs, *_ = env.step(8)
+    obs, *_ = env.step(TOGGLE)
     assert np.all(obs[0, :, 0] == 0)
     env.close()
 
@@ -157,7 +157,7 @@ def test_dsa_uses_noisy_depth_reproducibly(renderer):
         env = NeedlePickEnv(obs_mode="dsa", dsa_renderer=renderer, image_size=200,
                             depth_noise=eta)
         env.reset(seed=seed)
-        obs, *_ = env.step(4)
+        obs, *_ = env.step(Z_MINUS)
         env.close()
         return obs
 
@@ -214,16 +214,16 @@ def test_clutch_replaces_the_first_actions_with_idle():
     scene = env.unwrapped.scene
     start = scene.tip.copy()
     for t in range(6):
-        _, r, _, _, info = env.step(5)  # z+ would move 2 mm
+        _, r, _, _, info = env.step(Z_PLUS)  # would move 2 mm
         assert info["clutch_engaged"] and r == -0.001
         np.testing.assert_allclose(scene.tip, start)
-    _, _, _, _, info = env.step(5)
+    _, _, _, _, info = env.step(Z_PLUS)
     assert not info["clutch_engaged"]
     assert scene.tip[2] == pytest.approx(start[2] + 2.0)
     env.reset(seed=1)
     assert env.unwrapped._t == 0  # the clutch restarts with each episode
     for _ in range(6):
-        env.step(5)
+        env.step(Z_PLUS)
     assert env.unwrapped._t == 6  # idle steps count towards the horizon
 
 
@@ -231,12 +231,12 @@ def test_clutch_opens_a_closed_jaw_and_can_be_disabled():
     env = VirtualClutch(gym.make("NeedlePick-v0"), h_clutch=3)
     env.reset(seed=0)
     env.unwrapped.scene.set_jaw(True)
-    env.step(0)
+    env.step(X_MINUS)
     assert not env.unwrapped.scene.jaw_closed
     off = VirtualClutch(gym.make("NeedlePick-v0"), h_clutch=0)
     _, info = off.reset(seed=0)
     start = off.unwrapped.scene.tip.copy()
-    _, _, _, _, info = off.step(5)
+    _, _, _, _, info = off.step(Z_PLUS)
     assert not info["clutch_engaged"] and off.unwrapped.scene.tip[2] == pytest.approx(start[2] + 2)
     with pytest.raises(ValueError, match="h_clutch"):
         VirtualClutch(gym.make("NeedlePick-v0"), h_clutch=-1)

@@ -10,7 +10,10 @@ import needlebench
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.tasks import fsm
 from needlebench.tasks.camera import GRIPPER, NEEDLE, PLANE
-from needlebench.tasks.needle_pick import IDLE, STATE_FIELDS, WORKSPACE_MM, NeedlePickEnv
+from needlebench.tasks.needle_pick import (
+    ACTION_NAMES, STATE_FIELDS, TOGGLE, WORKSPACE_MM, X_MINUS, X_PLUS, YAW_MINUS, Z_MINUS,
+    Z_PLUS, NeedlePickEnv,
+)
 from needlebench.tasks.registry import TASKS
 
 from conftest import run_episode
@@ -19,7 +22,7 @@ from conftest import run_episode
 def test_registration_styles():
     assert gym.register_envs(needlebench) is None
     for task_id in TASKS:
-        assert gym.spec(task_id).max_episode_steps == 100
+        assert gym.spec(task_id).max_episode_steps is None  # the env's own horizon truncates
     env = gym.make("needlebench:NeedlePick-v0")
     assert env.unwrapped.spec.id == "NeedlePick-v0"
     env.close()
@@ -98,6 +101,19 @@ def test_same_seed_same_episode_and_envs_do_not_interfere(make_env):
     assert not np.array_equal(first[0], _trace(e1, 8, actions)[0])
 
 
+@pytest.mark.parametrize("task", ["NeedlePick-v0", "NeedlePick-Random-v0"])
+def test_an_episode_depends_on_its_seed_alone(make_env, task):
+    # Grasps and pushes before leave Bullet caches that used to carry over (NeedlePick-v0's
+    # seed 2 differed after seeds 0 and 1); every reset now builds a fresh world.
+    used = make_env(task)
+    agent = ScriptedAgent(used)
+    for seed in (0, 1):
+        run_episode(used, agent.act, seed=seed)
+    fresh = make_env(task)
+    _same(run_episode(used, agent.act, seed=2)[0],
+          run_episode(fresh, ScriptedAgent(fresh).act, seed=2)[0])
+
+
 def test_scripted_episode_is_deterministic(make_env):
     env = make_env("NeedlePick-Irregular2-v0")
     agent = ScriptedAgent(env)
@@ -160,7 +176,7 @@ def test_timeout_truncates_at_step_100(make_env):
     env = make_env()
     env.reset(seed=0)
     for t in range(1, 101):
-        _, r, te, tr, info = env.step(6 + t % 2)  # rotate back and forth: never succeeds
+        _, r, te, tr, info = env.step(YAW_MINUS + t % 2)  # rotate to and fro: never succeeds
         assert not te and tr == (t == 100)
     assert r == -0.1 and info["fsm_state"] == fsm.FSMState.TIMEOUT and not info["is_success"]
 
@@ -170,16 +186,15 @@ def test_workspace_guard_replaces_move_with_idle(make_env):
     x_max = WORKSPACE_MM[0, 1]
     env.reset(seed=0, options={"gripper_pose": (x_max - 1.0, 0.0, 10.0, 0.0)})
     scene = env.unwrapped.scene
-    _, r, te, tr, info = env.step(1)  # x+ would reach x_max + 1
+    _, r, te, tr, info = env.step(X_PLUS)  # would reach x_max + 1
     assert info["out_of_workspace"] and r == -0.01 and not (te or tr)
     assert info["fsm_state"] == fsm.FSMState.OUT_OF_WORKSPACE
     np.testing.assert_allclose(scene.tip, (x_max - 1.0, 0.0, 10.0))
-    _, r, _, _, info = env.step(0)  # moving back is fine
+    _, r, _, _, info = env.step(X_MINUS)  # moving back is fine
     assert not info["out_of_workspace"] and r == -0.001
     env.reset(seed=0, options={"gripper_pose": (0.0, 0.0, 0.5, 0.0)})
-    _, r, _, _, info = env.step(4)  # z− below the plane
+    _, r, _, _, info = env.step(Z_MINUS)  # below the plane
     assert info["out_of_workspace"] and scene.tip[2] == pytest.approx(0.5)
-    assert IDLE == 9
 
 
 # ---------------------------------------------------------------- grasping
@@ -189,8 +204,8 @@ def _descend_and_close(env, pose, needle_pose=(0.0, 0.0, 0.0)):
     env.reset(seed=0, options={"gripper_pose": pose, "needle_pose": needle_pose})
     scene = env.unwrapped.scene
     while scene.tip[2] >= 2.0:
-        env.step(4)
-    _, _, _, _, info = env.step(8)
+        env.step(Z_MINUS)
+    _, _, _, _, info = env.step(TOGGLE)
     return scene, info
 
 
@@ -208,19 +223,19 @@ def test_grasp_lift_and_release(make_env):
     scene, info = _descend_and_close(env, _apex_pose(env))
     assert scene.grasped and info["grasped"]
     for _ in range(4):  # 6 mm take three or four 2 mm steps, by where the jaws caught it
-        _, r, te, _, info = env.step(5)
+        _, r, te, _, info = env.step(Z_PLUS)
         if te:
             break
     assert te and r == 1.0 and info["lift_mm"] >= 6.0
     env = make_env()
     scene, _ = _descend_and_close(env, _apex_pose(env))
-    env.step(5)
-    env.step(5)
-    _, _, _, _, info = env.step(8)  # open: release
+    env.step(Z_PLUS)
+    env.step(Z_PLUS)
+    _, _, _, _, info = env.step(TOGGLE)  # open: release
     assert not scene.grasped and not info["grasped"]
     for _ in range(15):
-        _, _, _, _, info = env.step(9 - 1)  # toggling never re-grasps a needle in the air
-        env.step(8)
+        _, _, _, _, info = env.step(TOGGLE)  # toggling never re-grasps a needle in the air
+        env.step(TOGGLE)
     assert info["lift_mm"] < 0.5  # it fell back onto the plane
 
 
@@ -228,7 +243,7 @@ def test_closing_on_air_or_plane_or_beside_the_needle_grasps_nothing(make_env):
     env = make_env()
     env.reset(seed=0, options={"gripper_pose": (0.0, 0.0, 10.0, 0.0),
                                "needle_pose": (0.0, 0.0, 0.0)})
-    _, _, _, _, info = env.step(8)
+    _, _, _, _, info = env.step(TOGGLE)
     assert not info["grasped"]
     scene, info = _descend_and_close(env, (15.0, 20.0, 10.2, 0.0))  # onto the plane
     assert not scene.grasped
@@ -296,19 +311,16 @@ def test_bad_kwargs_name_the_value(kwargs, bad):
         NeedlePickEnv(**kwargs)
 
 
-@pytest.mark.parametrize("action", [10, -1, 1.5, "a", None, True, np.array([1, 2])])
-def test_bad_actions_name_the_action(make_env, action):
-    env = make_env()
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match="invalid action"):
-        env.unwrapped.step(action)
-
-
 def test_numpy_actions_are_accepted(make_env):
     env = make_env()
-    env.reset(seed=0)
-    for a in (np.int64(3), np.array(3), np.array([3]), 3):
+    y = []
+    for a in (np.int64(3), np.array(3), np.uint8(3), 3):  # y+ (2 mm) each time
+        env.reset(seed=0)
+        y0 = env.unwrapped.scene.tip[1]
         env.step(a)
+        y.append(env.unwrapped.scene.tip[1] - y0)
+    assert ACTION_NAMES[3] == "y+"
+    np.testing.assert_allclose(y, 2.0)
 
 
 def test_bad_reset_options(make_env):

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from needlebench.leaderboard import build as lb
-from needlebench.leaderboard import stats
+from needlebench.leaderboard import browser, checks, figures, pages, stats, tables
+from needlebench.leaderboard import submissions as subs
 from needlebench.leaderboard.cli import add_subcommands
 from needlebench.protocols import results
 from needlebench.protocols.specs import PROTOCOLS
@@ -25,8 +25,11 @@ XSS = "<script>alert(1)</script>"
 
 def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 0,
                  level: float = 0.8, preset: str = "default",
-                 task: str = "NeedlePick-Standard-v0") -> dict:
-    """A synthetic, valid results file; success grows to about ``level`` (per task offset)."""
+                 task: str = "NeedlePick-Standard-v0", overrides: dict | None = None) -> dict:
+    """A synthetic, valid results file; success grows to about ``level`` (per task offset).
+
+    Episode lengths depend on the episode's seed, as a real agent's do on its needle.
+    """
     spec = PROTOCOLS[protocol]
     seeds = spec.eval_seeds(seed)
     marks = ([(s, task) for s in spec.eval_steps()] if spec.trains
@@ -35,11 +38,14 @@ def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 
     for i, (step, t) in enumerate(marks):
         frac = (i + 1) / len(marks) if spec.trains else 1 - 0.1 * i
         k = min(len(seeds), round(level * frac * len(seeds)))
-        episodes = [{"seed": s, "success": j < k, "return": float(j < k), "length": 10 + j % 50}
+        episodes = [{"seed": s, "success": j < k, "return": float(j < k),
+                     "length": 1 + hashlib.sha256(f"{t}{s}".encode()).digest()[0] % 100}
                     for j, s in enumerate(seeds)]
         evaluations.append(results.evaluation(step, t, episodes))
-    data = results.build(protocol, task, {"name": agent, "preset": preset, "config_hash": "0",
-                                          "config": {}}, seed, seeds, evaluations, 1.0, ENV)
+    agent_record = {"name": agent, "preset": preset, "config_hash": "0", "config": {}}
+    if overrides is not None:
+        agent_record["overrides"] = overrides
+    data = results.build(protocol, task, agent_record, seed, seeds, evaluations, 1.0, ENV)
     data["created_utc"] = "2024-01-01T00:00:00Z"
     return data
 
@@ -56,7 +62,7 @@ def snapshot(d: Path) -> dict[str, bytes]:
 
 def fill(d: Path, tmp: Path, runs: list[dict]) -> None:
     for i, data in enumerate(runs):
-        lb.submit(write(tmp / f"in{i}.json", data), d)
+        subs.submit(write(tmp / f"in{i}.json", data), d)
 
 
 FULL = ([make_results("dreamerfd", seed=s, level=0.6 + 0.1 * s) for s in range(3)]
@@ -73,7 +79,7 @@ def full(tmp_path_factory) -> Path:
     """A leaderboard built from every kind of submission."""
     d = tmp_path_factory.mktemp("full") / "leaderboard"
     fill(d, tmp_path_factory.mktemp("inputs"), FULL)
-    lb.build(d)
+    pages.build(d)
     return d
 
 
@@ -128,19 +134,19 @@ def test_probability_of_improvement_matches_rliable():
 
 
 def test_ema_matches_paper_smoothing():
-    assert lb.ema(np.array([0.0, 1.0, 1.0])) == pytest.approx([0.0, 0.3, 0.51])
+    assert figures.ema(np.array([0.0, 1.0, 1.0])) == pytest.approx([0.0, 0.3, 0.51])
 
 
 # ---- submissions ---------------------------------------------------------------------------
 
 def test_submit_copies_under_canonical_name(tmp_path):
     src = write(tmp_path / "run.json", make_results())
-    target = lb.submit(src, tmp_path / "lb")
+    target = subs.submit(src, tmp_path / "lb")
     sha = hashlib.sha256(src.read_bytes()).hexdigest()
     assert target.name == f"ppo--quick-train--NeedlePick-Standard-v0--s0--{sha[:10]}.json"
     assert target.read_bytes() == src.read_bytes()
-    assert lb.validate(tmp_path / "lb") == []
-    assert [r.file for r in lb.load_submissions(tmp_path / "lb")[0]] == [target.name]
+    assert subs.validate(tmp_path / "lb") == []
+    assert [r.file for r in subs.load_submissions(tmp_path / "lb")[0]] == [target.name]
 
 
 def _nan(d):
@@ -168,9 +174,9 @@ REJECTIONS = {
     "bad aggregates": (_agg, "success_rate"),
     "unknown protocol": (_set("protocol", "my-protocol"), "unknown protocol"),
     "unknown task": (_set("task.id", "NeedlePick-Mine-v0"), "unknown task"),
-    "slash in name": (_set("agent.name", "../../etc/evil"), "path separator"),
-    "backslash in preset": (_set("agent.preset", "a\\b"), "path separator"),
-    "control character": (_set("agent.name", "bad\x1b[31mname"), "control"),
+    "slash in name": (_set("agent.name", "../../etc/evil"), "does not match"),
+    "backslash in preset": (_set("agent.preset", "a\\b"), "does not match"),
+    "control character": (_set("agent.name", "bad\x1b[31mname"), "does not match"),
     "long name": (_set("agent.name", "x" * 65), "too long"),
 }
 
@@ -178,7 +184,7 @@ REJECTIONS = {
 @pytest.mark.parametrize("kind", REJECTIONS)
 def test_rejections_leave_submissions_unchanged(tmp_path, kind):
     d = tmp_path / "lb"
-    lb.submit(write(tmp_path / "ok.json", make_results("scripted")), d)
+    subs.submit(write(tmp_path / "ok.json", make_results("scripted")), d)
     before = snapshot(d)
     edit, reason = REJECTIONS[kind]
     bad = tmp_path / "bad.json"
@@ -189,9 +195,9 @@ def test_rejections_leave_submissions_unchanged(tmp_path, kind):
         edit(data)
         bad.write_text(json.dumps(data))
         if kind == "oversize":
-            bad.write_text(" " * lb.MAX_BYTES + bad.read_text())
-    with pytest.raises(lb.Rejected) as err:
-        lb.submit(bad, d)
+            bad.write_text(" " * checks.MAX_BYTES + bad.read_text())
+    with pytest.raises(subs.Rejected) as err:
+        subs.submit(bad, d)
     assert any(reason in p for p in err.value.problems), err.value.problems
     assert snapshot(d) == before
 
@@ -199,21 +205,21 @@ def test_rejections_leave_submissions_unchanged(tmp_path, kind):
 def test_duplicates_are_rejected(tmp_path):
     d = tmp_path / "lb"
     src = write(tmp_path / "a.json", make_results())
-    lb.submit(src, d)
+    subs.submit(src, d)
     before = snapshot(d)
-    with pytest.raises(lb.Rejected, match="same content"):
-        lb.submit(src, d)
+    with pytest.raises(subs.Rejected, match="same content"):
+        subs.submit(src, d)
     same_run = tmp_path / "b.json"
     same_run.write_text(json.dumps(make_results(), indent=2))  # other bytes, same run
-    with pytest.raises(lb.Rejected, match="already"):
-        lb.submit(same_run, d)
+    with pytest.raises(subs.Rejected, match="already"):
+        subs.submit(same_run, d)
     assert snapshot(d) == before
-    lb.submit(write(tmp_path / "c.json", make_results(seed=1)), d)  # another seed is welcome
+    subs.submit(write(tmp_path / "c.json", make_results(seed=1)), d)  # another seed is welcome
 
 
 def test_validate_lists_every_problem(tmp_path):
     d = tmp_path / "lb"
-    target = lb.submit(write(tmp_path / "a.json", make_results()), d)
+    target = subs.submit(write(tmp_path / "a.json", make_results()), d)
     sub = d / "submissions"
     (sub / "broken.json").write_text("{")
     data = make_results(seed=2)
@@ -221,34 +227,37 @@ def test_validate_lists_every_problem(tmp_path):
     (sub / "nope.json").write_text(json.dumps(data))
     (sub / "notes.txt").write_text("hi")
     shutil.copy(target, sub / "renamed.json")
-    lines = lb.validate(d)
-    assert all(": " in line for line in lines) and len(lines) == 5
+    lines = subs.validate(d)
+    assert all(": " in line for line in lines) and len(lines) == 6
     assert any(line.startswith("broken.json: not valid JSON") for line in lines)
     assert any(line.startswith("nope.json: unknown protocol") for line in lines)
     assert any(line.startswith("notes.txt: ") for line in lines)
     assert any(line.startswith("renamed.json: named") for line in lines)
     assert any(line.startswith(f"renamed.json: the same run as {target.name}") for line in lines)
+    assert any(line.startswith(f"renamed.json: the same episodes as {target.name}")
+               for line in lines)
     with pytest.raises(ValueError, match="broken.json"):
-        lb.build(d)
+        pages.build(d)
 
 
 # ---- pages ---------------------------------------------------------------------------------
 
 def test_strings_are_escaped(tmp_path):
     data = make_results(XSS)
-    page = lb.render([lb.Record("x.json", data)])
+    page = pages.render([subs.Record("x.json", data)])
     html, md = page["index.html"].decode(), page["README.md"].decode()
     assert XSS not in html and "&lt;script&gt;alert(1)&lt;/script&gt;" in html
     assert XSS not in md and r"\<script\>alert(1)\</script\>" in md
-    assert lb.md_escape("a|b`c*d_e[f]") == r"a\|b\`c\*d\_e\[f\]"
-    # a hostile name without slashes goes through submit and build
+    assert tables.md_escape("a|b`c*d_e[f]") == r"a\|b\`c\*d\_e\[f\]"
+    # names are plain (see test_hostile_leaderboard); an override's free text goes through
+    # submit and build
     d = tmp_path / "lb"
-    img = "<img src=x onerror=alert(1)>|$x$_*"
-    lb.submit(write(tmp_path / "a.json", make_results(img, preset="`[p]`")), d)
-    lb.build(d)
+    img = "<img src=x onerror=alert(1)>|$x$_*`[p]`"
+    subs.submit(write(tmp_path / "a.json", make_results(overrides={"note": img})), d)
+    pages.build(d)
     html, md = (d / "index.html").read_text(), (d / "README.md").read_text()
     assert "<img src=x" not in html and "&lt;img src=x onerror=alert(1)&gt;|$x$_*" in html
-    assert r"\<img src=x onerror=alert(1)\>\|$x$\_\*" in md and r"\`\[p\]\`" in md
+    assert r"\<img src=x onerror=alert(1)\>\|$x$\_\*\`\[p\]\`" in md
 
 
 def _sections(md: str) -> dict[str, list[str]]:
@@ -283,8 +292,8 @@ def test_tables_mark_seeds_paper_and_reference(full):
 
 def test_missing_figures_are_said(tmp_path):
     d = tmp_path / "lb"
-    lb.submit(write(tmp_path / "a.json", make_results()), d)
-    lb.build(d)
+    subs.submit(write(tmp_path / "a.json", make_results()), d)
+    pages.build(d)
     md = (d / "README.md").read_text()
     assert "No paper-transfer submissions yet" in md and "No paper-robustness" in md
     assert "| ppo | default | quick-train |" in md and "| — | — |" in md  # no dreamerfd: —
@@ -295,10 +304,10 @@ def test_missing_figures_are_said(tmp_path):
 def test_build_is_deterministic(full, tmp_path):
     other = tmp_path / "lb"
     shutil.copytree(full / "submissions", other / "submissions")
-    lb.build(other)
+    pages.build(other)
     first = snapshot(other)
     assert first == snapshot(full)
-    lb.build(other)
+    pages.build(other)
     assert snapshot(other) == first
     svg = (other / "figures" / "paper-transfer.svg").read_text()
     assert "<dc:date>" not in svg
@@ -307,25 +316,25 @@ def test_build_is_deterministic(full, tmp_path):
 def test_check_detects_stale_pages(full, tmp_path):
     d = tmp_path / "lb"
     shutil.copytree(full, d)
-    assert lb.build(d, check=True)
-    lb.submit(write(tmp_path / "new.json", make_results("sac")), d)
-    with pytest.raises(lb.Stale) as err:
-        lb.build(d, check=True)
+    assert pages.build(d, check=True)
+    subs.submit(write(tmp_path / "new.json", make_results("sac")), d)
+    with pytest.raises(pages.Stale) as err:
+        pages.build(d, check=True)
     assert "README.md" in err.value.files and "index.html" in err.value.files
     before = snapshot(d)
-    with pytest.raises(lb.Stale):
-        lb.build(d, check=True)
+    with pytest.raises(pages.Stale):
+        pages.build(d, check=True)
     assert snapshot(d) == before  # check writes nothing
-    lb.build(d)
-    lb.build(d, check=True)
+    pages.build(d)
+    pages.build(d, check=True)
     (d / "README.md").write_text((d / "README.md").read_text() + "edit\n")
     (d / "figures" / "old.svg").write_text("<svg/>")
-    with pytest.raises(lb.Stale) as err:
-        lb.build(d, check=True)
+    with pytest.raises(pages.Stale) as err:
+        pages.build(d, check=True)
     assert err.value.files == ["README.md", "figures/old.svg (no longer generated)"]
-    lb.build(d)
+    pages.build(d)
     assert not (d / "figures" / "old.svg").exists()
-    lb.build(d, check=True)
+    pages.build(d, check=True)
 
 
 def test_cli(tmp_path, capsys):
@@ -344,9 +353,9 @@ def test_cli(tmp_path, capsys):
     assert run("build", "--check", "--dir", d) == 1
     assert "stale: README.md" in capsys.readouterr().err
     assert run("build", "--dir", d) == 0 and run("build", "--check", "--dir", d) == 0
-    assert run("validate", d) == 0
+    assert run("validate", "--dir", d) == 0
     (tmp_path / "lb" / "submissions" / "x.json").write_text("[]")
-    assert run("validate", d) == 1
+    assert run("validate", "--dir", d) == 1
     assert "x.json: a results file is a JSON object" in capsys.readouterr().out
     assert run("build", "--dir", d) == 1
 
@@ -354,12 +363,12 @@ def test_cli(tmp_path, capsys):
 # ---- headless browser ----------------------------------------------------------------------
 
 def test_browser_renders_tables_and_figures(full, tmp_path):
-    if lb.chromium() is None:
+    if browser.chromium() is None:
         pytest.skip("chromium is not installed")
-    dom = lb.dump_dom(full / "index.html")
+    dom = browser.dump_dom(full / "index.html")
     assert dom.count("<tr") == (1 + 3 + 2) + (1 + 2 + 1) + (1 + 1 + 1)  # head, runs, paper
     assert dom.count("<img") == 3 and "dreamerfd" in dom
-    png = lb.screenshot(full / "index.html", tmp_path / "shot.png")
+    png = browser.screenshot(full / "index.html", tmp_path / "shot.png")
     head = png.read_bytes()[:24]
     assert head[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", head[16:24]) == (1200, 1600)
     assert png.stat().st_size > 20_000

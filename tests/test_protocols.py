@@ -123,6 +123,11 @@ CORRUPTIONS = {
     "summary": (lambda d: d["summary"].update(best_success_rate=0.5), "summary.best_success_rate"),
     "schema": (lambda d: d.update(schema_version=7), "schema_version"),
     "extra": (lambda d: d.update(comment="hi"), "comment"),
+    "train seed": (lambda d: d["seeds"].update(train=7), "seeds.eval are not"),
+    "huge seed": (lambda d: d["seeds"].update(train=10**300), "maximum"),
+    "created": (lambda d: d.update(created_utc="2024-13-01T00:00:00Z"), "created_utc"),
+    "agent name": (lambda d: d["agent"].update(name="random "), "does not match"),
+    "override key": (lambda d: d["agent"].update(overrides={"a b": 1}), "overrides"),
 }
 
 
@@ -143,7 +148,7 @@ def test_each_corruption_is_named(good_file, kind):
 def test_write_is_atomic(tmp_path):
     path = tmp_path / "r.json"
     with pytest.raises(ValueError):
-        results.write_atomic(path, {"x": math.nan})
+        results.write_json(path, {"x": math.nan})
     assert list(tmp_path.iterdir()) == []
 
 
@@ -153,12 +158,12 @@ def _cli(*args):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["run", "--agent", "dreamerx"], "unknown agent 'dreamerx'"),
+    (["run", "--agent", "dreamerx"], "invalid choice: 'dreamerx'"),
     (["run", "--task", "NeedlePick-Huge-v0"], "unknown task 'NeedlePick-Huge-v0'"),
-    (["run", "--protocol", "fast"], "unknown protocol 'fast'"),
+    (["run", "--protocol", "fast"], "invalid choice: 'fast'"),
     (["run", "--agent", "random", "--out", "/proc/nope"], "not writable"),
-    (["run", "--agent", "dreamerfd", "--preset", "huge"], "unknown preset 'huge'"),
-    (["run", "--protocol", "paper-transfer"], "needlebench eval"),
+    (["run", "--agent", "dreamerfd", "--preset", "huge"], "invalid choice: 'huge'"),
+    (["run", "--protocol", "paper-transfer"], "invalid choice: 'paper-transfer'"),
     (["eval", "--checkpoint", "/no/such/ckpt"], "not a needlebench checkpoint"),
 ])
 def test_cli_bad_arguments(args, message):
@@ -186,11 +191,12 @@ def test_cli_validate(tmp_path, good_file):
 def test_eval_checkpoint_of_another_agent_is_refused(tmp_path, recorder):
     train("recorder", "NeedlePick-Standard-v0", TINY, 0, tmp_path)
     ckpt = next(tmp_path.glob("*/checkpoint"))
-    meta = json.loads((ckpt / "agent.json").read_text())
-    meta["agent"] = "no-such-agent"
-    (ckpt / "agent.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="unknown agent 'no-such-agent'"):
-        evaluate_checkpoint(ckpt, "paper-robustness", tmp_path)
+    for name in ("agent.json", "run.json"):  # the agent's own metadata, then the run record
+        meta = json.loads((ckpt / name).read_text())
+        meta["agent"] = "no-such-agent"
+        (ckpt / name).write_text(json.dumps(meta))
+        with pytest.raises(ValueError, match="no-such-agent"):
+            evaluate_checkpoint(ckpt, "paper-robustness", tmp_path)
 
 
 def test_eval_protocol_on_a_checkpoint(tmp_path, monkeypatch):

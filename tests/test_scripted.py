@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from needlebench.agents.scripted import ScriptedAgent, plan
+from needlebench.tasks.needle_pick import TOGGLE, Y_MINUS, YAW_MINUS, YAW_PLUS, Z_MINUS, Z_PLUS
 
 from conftest import run_episode
 
@@ -31,12 +32,12 @@ def test_plan_phases():
     points = np.stack([np.linspace(-5, 5, 11), np.zeros(11), np.full(11, 0.5)], 1)
     tangents = np.tile([1.0, 0.0, 0.0], (11, 1))
     args = (points, tangents, arc, 0.5)
-    assert plan(np.array([0, 0, 8.0]), 0.0, False, True, *args) == 5  # grasped: lift
-    assert plan(np.array([0, 0, 0.2]), np.pi / 2, True, False, *args) == 8  # missed: open
+    assert plan(np.array([0, 0, 8.0]), 0.0, False, True, *args) == Z_PLUS  # grasped: lift
+    assert plan(np.array([0, 0, 0.2]), np.pi / 2, True, False, *args) == TOGGLE  # missed: open
     # Wire along x needs jaws opening along y: yaw 90° from 0° means rotating (yaw+).
-    assert plan(np.array([0, 0, 10.0]), 0.0, False, False, *args) in (6, 7)
-    assert plan(np.array([0, 0, 10.0]), np.pi / 2, False, False, *args) == 4  # aligned: descend
-    assert plan(np.array([0, 0, 0.2]), np.pi / 2, False, False, *args) == 8  # at the bottom: close
-    assert plan(np.array([0, 6.0, 10.0]), np.pi / 2, False, False, *args) == 2  # y−
-    assert plan(np.array([0, 6.0, 1.0]), np.pi / 2, False, False, *args) == 5  # too low to move
-    assert plan(np.array([0, 6.0, 10.0]), 0.0, False, False, *args) == 2  # lateral before yaw
+    assert plan(np.array([0, 0, 10.0]), 0.0, False, False, *args) in (YAW_MINUS, YAW_PLUS)
+    assert plan(np.array([0, 0, 10.0]), np.pi / 2, False, False, *args) == Z_MINUS  # aligned
+    assert plan(np.array([0, 0, 0.2]), np.pi / 2, False, False, *args) == TOGGLE  # at the bottom
+    assert plan(np.array([0, 6.0, 10.0]), np.pi / 2, False, False, *args) == Y_MINUS
+    assert plan(np.array([0, 6.0, 1.0]), np.pi / 2, False, False, *args) == Z_PLUS  # too low
+    assert plan(np.array([0, 6.0, 10.0]), 0.0, False, False, *args) == Y_MINUS  # lateral first

@@ -1,13 +1,27 @@
-"""Every agent name and how to build it (imported lazily by :func:`make_agent`)."""
+"""Every agent name, its presets, its settable hyperparameters and how to build it.
+
+Imported lazily by :func:`~needlebench.agents.base.make_agent`; nothing heavy (torch, SB3) is
+imported until an agent is built.
+"""
 
 from __future__ import annotations
 
-from .base import register
+from typing import Any
+
+from .base import AgentSpec, register, typed_overrides
 from .random import RandomAgent
 from .scripted import ScriptedAgent
 
-register("random")(lambda seed=0, **_: RandomAgent(seed))
-register("scripted")(lambda seed=0, **_: ScriptedAgent(seed=seed))
+
+def _plain(cls):
+    def build(seed: int = 0, preset: str | None = None, device: str | None = None,
+              overrides: dict[str, Any] | None = None):
+        return cls(seed=seed)
+    return build
+
+
+register("random", AgentSpec(_plain(RandomAgent)))
+register("scripted", AgentSpec(_plain(ScriptedAgent)))
 
 # DreamerfD and its variants: (overrides of the preset) per name.
 DREAMER_VARIANTS = {
@@ -26,27 +40,64 @@ def default_preset() -> str:
     return "paper" if torch.cuda.is_available() else "small"
 
 
+def _dreamer_fields(preset: str) -> dict[str, Any]:
+    from .dreamer.config import preset as get_preset
+
+    fields = get_preset(preset).to_dict()
+    fields.pop("preset")
+    return fields
+
+
 def _dreamer(name: str):
-    def build(seed: int = 0, preset: str | None = None, device: str | None = None, **_):
+    def build(seed: int = 0, preset: str | None = None, device: str | None = None,
+              overrides: dict[str, Any] | None = None):
         from .dreamer.agent import Dreamer
         from .dreamer.config import preset as get_preset
 
         cfg = get_preset(preset or default_preset()).replace(**DREAMER_VARIANTS[name])
-        return Dreamer(cfg, name=name, seed=seed, device=device)
+        changes = typed_overrides(name, _dreamer_fields(cfg.preset), overrides)
+        agent = Dreamer(cfg.replace(**changes), name=name, seed=seed, device=device)
+        agent.overrides = changes
+        return agent
     return build
+
+
+def _dreamer_presets() -> tuple[str, ...]:
+    from .dreamer.config import PRESETS
+
+    return tuple(PRESETS)
 
 
 for _name in DREAMER_VARIANTS:
-    register(_name)(_dreamer(_name))
+    register(_name, AgentSpec(_dreamer(_name), _dreamer_presets(), _dreamer_fields,
+                              family="DreamerV2"))
+
+
+def _ppo_fields(preset: str) -> dict[str, Any]:
+    from .ppo import PRESETS
+
+    return dict(PRESETS[preset])
 
 
 def _ppo(name: str, obs_mode: str):
-    def build(seed: int = 0, preset: str | None = None, device: str | None = None, **_):
+    def build(seed: int = 0, preset: str | None = None, device: str | None = None,
+              overrides: dict[str, Any] | None = None):
         from .ppo import PPOAgent
 
-        return PPOAgent(name, obs_mode, seed=seed, preset=preset or "default", device=device)
+        preset = preset or "default"
+        changes = typed_overrides(name, _ppo_fields(preset), overrides)
+        agent = PPOAgent(name, obs_mode, seed=seed, preset=preset, device=device,
+                         params=changes)
+        agent.overrides = changes
+        return agent
     return build
 
 
-register("ppo")(_ppo("ppo", "dsa"))
-register("ppo-state")(_ppo("ppo-state", "state"))
+def _ppo_presets() -> tuple[str, ...]:
+    from .ppo import PRESETS
+
+    return tuple(PRESETS)
+
+
+register("ppo", AgentSpec(_ppo("ppo", "dsa"), _ppo_presets(), _ppo_fields))
+register("ppo-state", AgentSpec(_ppo("ppo-state", "state"), _ppo_presets(), _ppo_fields))

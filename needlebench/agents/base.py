@@ -7,6 +7,10 @@ evaluates and checkpoints; ``callback(env_steps, scalars)`` also hands over trai
 e.g. ``{"train/model_loss": 1.2, "episode/return": -0.1}``, which the runner logs to
 TensorBoard at that step), ``save`` / ``load``. ``obs_mode`` and ``h_clutch`` tell the runner
 which observations and Virtual Clutch the agent's environments need.
+
+Training writes a run record (``run.json``: agent, preset, full config, overrides, task, seed,
+protocol, step, commit) beside every checkpoint; :meth:`Agent.from_checkpoint` rebuilds the
+agent from it, as SB3's ``load`` does.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Protocol
 
@@ -36,6 +41,28 @@ class Agent(ABC):
 
     def __init__(self, seed: int = 0) -> None:
         self.seed = seed
+        self.overrides: dict[str, Any] = {}  # hyperparameters changed from the preset
+
+    @classmethod
+    def from_checkpoint(cls, directory: str | os.PathLike, device: str | None = None) -> "Agent":
+        """The agent a checkpoint holds, rebuilt from its run record and loaded."""
+        record = read_run_record(directory)
+        name, specs = record["agent"], agent_specs()
+        if name not in specs:
+            raise ValueError(f"checkpoint {str(directory)!r} holds unknown agent {name!r}")
+        presets = specs[name].presets
+        agent = make_agent(name, seed=record["seed"], device=device,
+                           preset=record["preset"] if presets else None,
+                           overrides=record.get("overrides") or None)
+        if not isinstance(agent, cls):
+            raise ValueError(f"checkpoint {str(directory)!r} holds a {type(agent).__name__}, "
+                             f"not a {cls.__name__}")
+        if agent.config() != record["config"]:
+            raise ValueError(f"checkpoint {str(directory)!r}: its run record's config does not "
+                             f"match agent {name!r} with preset {record['preset']!r} and "
+                             f"overrides {record.get('overrides') or {}}")
+        agent.load(directory)
+        return agent
 
     @abstractmethod
     def act(self, obs: Any) -> int:
@@ -78,19 +105,136 @@ def check_checkpoint(directory: Path, name: str) -> dict:
     return info
 
 
-AGENTS: dict[str, Callable[..., Agent]] = {}
+RUN_RECORD = "run.json"
 
 
-def register(name: str):
+def training_seed(seed: int, episode: int) -> int:
+    """The reset seed of training episode ``episode`` of agent seed ``seed``.
+
+    A pure function of both, so a resumed run starts its next episode from a seed of its own
+    run; at least 2**32, so never an evaluation or demonstration seed.
+    """
+    import numpy as np
+
+    return 2**32 + int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+
+
+def write_run_record(directory: str | os.PathLike, agent: Agent, **run: Any) -> Path:
+    """Write ``run.json`` (the agent's identity plus ``run``: task, seed, protocol, ...)."""
+    from ..atomic import write_atomic
+
+    record = {"agent": agent.name, "preset": agent.preset, "seed": agent.seed,
+              "config": agent.config(), "overrides": agent.overrides, **run}
+    return write_atomic(Path(directory) / RUN_RECORD, json.dumps(record, indent=1) + "\n")
+
+
+def read_run_record(directory: str | os.PathLike) -> dict:
+    """A checkpoint's run record, or a clear error when it has none."""
+    path = Path(directory) / RUN_RECORD
+    if not path.is_file():
+        raise ValueError(f"{str(directory)!r} has no {RUN_RECORD}: not a needlebench checkpoint, "
+                         "or one written before run records (retrain it)")
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read {str(path)!r}: {exc}") from None
+    missing = {"agent", "preset", "seed", "config", "task", "protocol", "step"} - set(record)
+    if missing:
+        raise ValueError(f"{str(path)!r} lacks {', '.join(sorted(missing))}")
+    return record
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """How to build an agent: ``factory(seed=, preset=, device=, overrides=)``, its preset names
+    (the first is not necessarily the default) and, per preset, its settable hyperparameters
+    with their default values (``--set key=value``)."""
+
+    factory: Callable[..., Agent]
+    presets: tuple[str, ...] = ()
+    fields: Callable[[str], dict[str, Any]] | None = None
+    family: str = "baseline"
+
+
+AGENTS: dict[str, AgentSpec] = {}
+
+
+def register(name: str, spec: AgentSpec | None = None):
+    """Register ``spec`` under ``name``; without one, a decorator for a plain factory."""
+    if spec is not None:
+        AGENTS[name] = spec
+        return spec
+
     def deco(factory):
-        AGENTS[name] = factory
+        AGENTS[name] = AgentSpec(factory)
         return factory
     return deco
 
 
-def make_agent(name: str, **kwargs) -> Agent:
+def agent_specs() -> dict[str, AgentSpec]:
     from . import _registry  # noqa: F401  (fills AGENTS)
 
-    if name not in AGENTS:
-        raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(sorted(AGENTS))}")
-    return AGENTS[name](**kwargs)
+    return AGENTS
+
+
+def _parse(agent: str, key: str, value: Any, default: Any) -> Any:
+    kind = type(default)
+    if isinstance(value, str) and kind is not str:
+        text = value.strip().lower()
+        try:
+            if kind is bool:
+                if text not in ("true", "false", "1", "0", "yes", "no"):
+                    raise ValueError
+                return text in ("true", "1", "yes")
+            return kind(text)
+        except ValueError:
+            raise ValueError(f"{agent}: {key}={value!r} is not a {kind.__name__}") from None
+    if kind is float and type(value) is int:
+        return float(value)
+    if type(value) is not kind:
+        raise ValueError(f"{agent}: {key}={value!r} is not a {kind.__name__}")
+    return value
+
+
+def typed_overrides(agent: str, defaults: Mapping[str, Any],
+                    overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``overrides`` (values as given or as command-line text) typed like ``defaults``.
+
+    Unknown keys are refused with the list of valid ones.
+    """
+    out = {}
+    for key, value in (overrides or {}).items():
+        if key not in defaults:
+            raise ValueError(f"{agent} has no hyperparameter {key!r}; valid: "
+                             f"{', '.join(sorted(defaults))}")
+        out[key] = _parse(agent, key, value, defaults[key])
+    return out
+
+
+def parse_set(items: list[str]) -> dict[str, str]:
+    """``["key=value", ...]`` (the CLI's ``--set``) as a mapping; later keys win."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set expects key=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def make_agent(name: str, seed: int = 0, preset: str | None = None, device: str | None = None,
+               overrides: Mapping[str, Any] | None = None) -> Agent:
+    """Build agent ``name``; unknown names, presets and hyperparameters are refused."""
+    specs = agent_specs()
+    if name not in specs:
+        raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(sorted(specs))}")
+    spec = specs[name]
+    if preset is not None and preset not in spec.presets:
+        if not spec.presets:
+            raise ValueError(f"agent {name!r} has no presets, got preset {preset!r}")
+        raise ValueError(f"unknown preset {preset!r} for agent {name!r}; choose one of "
+                         f"{', '.join(spec.presets)}")
+    if overrides and spec.fields is None:
+        raise ValueError(f"agent {name!r} has no hyperparameters to set, got "
+                         f"{', '.join(overrides)}")
+    return spec.factory(seed=seed, preset=preset, device=device, overrides=dict(overrides or {}))

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from .base import Agent, Callback, EnvFactory, check_checkpoint
 
 PRESETS = {
@@ -24,11 +25,19 @@ PRESETS = {
 
 class PPOAgent(Agent):
     def __init__(self, name: str, obs_mode: str, seed: int = 0, preset: str = "default",
-                 device: str | None = None) -> None:
+                 device: str | None = None, params: dict | None = None) -> None:
         super().__init__(seed)
-        preset = preset if preset in PRESETS else "default"  # DreamerfD preset names fall back
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r} for {name}; choose one of "
+                             f"{', '.join(PRESETS)}")
         self.name, self.obs_mode, self.preset = name, obs_mode, preset
-        self.params = dict(PRESETS[preset])
+        self.params = {**PRESETS[preset], **(params or {})}
+        p = self.params
+        for key in ("n_envs", "n_steps", "batch_size", "n_epochs"):
+            if p[key] < 1:
+                raise ValueError(f"{name}: {key} must be at least 1, got {p[key]!r}")
+        if not (p["learning_rate"] > 0 and 0 < p["gamma"] <= 1 and p["ent_coef"] >= 0):
+            raise ValueError(f"{name}: need learning_rate > 0, 0 < gamma <= 1, ent_coef >= 0")
         self.device = device or "auto"
         self.model = None
 
@@ -57,7 +66,10 @@ class PPOAgent(Agent):
 
         n = self.params["n_envs"]
         venv = DummyVecEnv([make_env] * n)
-        venv.seed(self.seed)
+        # A resumed run cannot restore its environments mid-episode: it starts new episodes
+        # from seeds of its own, never those of the run's start.
+        venv.seed(int(np.random.SeedSequence([self.seed, start_step]).generate_state(1)[0])
+                  if start_step else self.seed)
         if self.model is None:
             self._build(venv)
         else:
@@ -96,12 +108,22 @@ class PPOAgent(Agent):
         venv.close()
 
     def save(self, directory: Path) -> None:
+        import torch
+
         super().save(directory)
         if self.model is not None:
             self.model.save(Path(directory) / "ppo.zip")
+            with atomic_path(Path(directory) / "rng.pt") as tmp:  # SB3 saves no random state
+                torch.save({"torch": torch.get_rng_state(), "numpy": np.random.get_state()}, tmp)
 
     def load(self, directory: Path) -> None:
+        import torch
         from stable_baselines3 import PPO
 
         check_checkpoint(directory, self.name)
         self.model = PPO.load(Path(directory) / "ppo.zip", device=self.device)
+        rng = Path(directory) / "rng.pt"
+        if rng.is_file():
+            state = torch.load(rng, weights_only=False)
+            torch.set_rng_state(state["torch"])
+            np.random.set_state(state["numpy"])

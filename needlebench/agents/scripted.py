@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..tasks.needle_pick import STEP_MM, STEP_YAW, TOGGLE, WORKSPACE_MM
+from ..tasks.needle_pick import (
+    STEP_MM, STEP_YAW, TOGGLE, WORKSPACE_MM, X_MINUS, X_PLUS, Y_MINUS, Y_PLUS, YAW_MINUS,
+    YAW_PLUS, Z_MINUS, Z_PLUS,
+)
 from ..tasks.scene import JAW_LENGTH_MM, JAW_OPEN_RAD
 from .base import Agent
 
-X_MINUS, X_PLUS, Y_MINUS, Y_PLUS, Z_MINUS, Z_PLUS, YAW_MINUS, YAW_PLUS = range(8)
 MAX_OFFSET_MM = 1.2
 SAFE_HEIGHT_MM = 3.0
 _END_MARGIN = 0.12  # fraction of the needle's length kept clear of the grasp at each end

@@ -1,11 +1,16 @@
-"""``needlebench leaderboard submit|build|validate``: one line per problem, non-zero on failure."""
+"""``needlebench leaderboard submit|build|validate``: one line per problem, non-zero on failure.
+
+A ``--dir`` that is no writable folder raises :class:`ValueError` (the console script's one
+line, exit 2).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from .build import Rejected, Stale, build, submit, validate
+from .pages import Stale, build
+from .submissions import Rejected, submit, validate
 
 
 def _submit(args: argparse.Namespace) -> int:
@@ -58,5 +63,5 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--dir", default="leaderboard", help="leaderboard folder")
     b.set_defaults(func=_build)
     v = sub.add_parser("validate", help="list every problem of every submission")
-    v.add_argument("dir", nargs="?", default="leaderboard", help="leaderboard folder")
+    v.add_argument("--dir", default="leaderboard", help="leaderboard folder")
     v.set_defaults(func=_validate)

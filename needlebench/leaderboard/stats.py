@@ -8,7 +8,7 @@ bootstrap interval.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from scipy.stats import trim_mean

@@ -1,4 +1,4 @@
-"""Results files: building, validating (schema and internal consistency) and atomic writing.
+"""Results files: building, parsing, validating (schema and internal consistency), writing.
 
 The per-episode records are the truth; every aggregate in a file must be recomputable from
 them, and :func:`problems` lists each disagreement.
@@ -10,22 +10,41 @@ import json
 import math
 import os
 import platform
+import re
 import subprocess
 import time
+from datetime import datetime
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from .. import atomic
 from .specs import PROTOCOLS
+
 
 SCHEMA_VERSION = 1
 SCHEMA_PATH = Path(__file__).with_name("results.schema.json")
 _TOL = 1e-9
+# names, presets, protocol and task ids, override keys (the schema's $defs/name)
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+MAX_DEPTH = 32  # nesting levels (a results file needs 5; free-form ``config`` gets the rest)
+MAX_PROBLEMS = 50
+CREATED_RANGE = (datetime(2020, 1, 1), datetime(2100, 1, 1))  # created_utc, UTC
 
 
 @lru_cache(maxsize=1)
 def schema() -> dict:
     return json.loads(SCHEMA_PATH.read_text())
+
+
+@lru_cache(maxsize=1)
+def _validator():
+    """The schema's validator, for which an integer is an ``int`` (``7.0`` and ``1e2`` are not)."""
+    from jsonschema import Draft202012Validator, validators
+
+    checker = Draft202012Validator.TYPE_CHECKER.redefine(
+        "integer", lambda _, x: isinstance(x, int) and not isinstance(x, bool))
+    return validators.extend(Draft202012Validator, type_checker=checker)(schema())
 
 
 def evaluation(step: int, task: str, episodes: list[dict]) -> dict:
@@ -92,30 +111,81 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= _TOL * max(1.0, abs(b))
 
 
-def _non_finite(obj, path: str = "") -> list[str]:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return [f"{path or 'value'} is {obj}"]
-    if isinstance(obj, dict):
-        return [p for k, v in obj.items() for p in _non_finite(v, f"{path}.{k}" if path else k)]
-    if isinstance(obj, list):
-        return [p for i, v in enumerate(obj) for p in _non_finite(v, f"{path}[{i}]")]
-    return []
+def _key(key: str) -> str:
+    """A JSON key as it may appear in a problem line: plain, or quoted, escaped and cut."""
+    if NAME.fullmatch(key):
+        return key
+    return json.dumps(key if len(key) <= 40 else key[:40] + "...")
+
+
+def _walk(data: Any) -> tuple[list[str], bool]:
+    """(non-finite numbers and over-deep nesting, whether anything is nested too deeply).
+
+    Iterative, so no input can exhaust the interpreter's stack.
+    """
+    found, deep = [], False
+    stack = [(data, "", 0)]
+    while stack:
+        obj, path, depth = stack.pop()
+        if isinstance(obj, float) and not math.isfinite(obj):
+            found.append(f"{path or 'value'} is {obj}")
+        elif isinstance(obj, (dict, list)):
+            if depth >= MAX_DEPTH:
+                found.append(f"{path or 'value'} is nested more than {MAX_DEPTH} levels deep")
+                deep = True
+                continue
+            items = ([(f"{path}.{_key(str(k))}" if path else _key(str(k)), v)
+                      for k, v in obj.items()]
+                     if isinstance(obj, dict) else
+                     [(f"{path}[{i}]", v) for i, v in enumerate(obj)])
+            stack.extend((v, p, depth + 1) for p, v in reversed(items))
+    return found, deep
+
+
+def _created_problem(text: str) -> str | None:
+    """``created_utc`` (its form is the schema's) is a real time within :data:`CREATED_RANGE`."""
+    try:
+        when = datetime.strptime(text[:19], "%Y-%m-%dT%H:%M:%S")
+    except ValueError:
+        return f"created_utc {text!r} is not a valid date and time"
+    if not CREATED_RANGE[0] <= when < CREATED_RANGE[1]:
+        return (f"created_utc {text!r} is outside {CREATED_RANGE[0]:%Y-%m-%d} .. "
+                f"{CREATED_RANGE[1]:%Y-%m-%d}")
+    return None
+
+
+def _cut(text: str, limit: int = 200) -> str:
+    """``text``, its middle cut to keep it under ``limit`` characters (both ends say most)."""
+    return text if len(text) <= limit else f"{text[:limit // 2]}...{text[-limit // 2:]}"
 
 
 def problems(data: Any) -> list[str]:
-    """Every problem with a results object, one line each (empty: valid)."""
-    from jsonschema import Draft202012Validator
+    """Every problem with a results object, one line each (empty: valid).
 
+    At most :data:`MAX_PROBLEMS` lines; nesting deeper than :data:`MAX_DEPTH` stops the check.
+    """
+    found = _problems(data)
+    if len(found) > MAX_PROBLEMS:
+        found = found[:MAX_PROBLEMS] + [f"... and {len(found) - MAX_PROBLEMS} more problems"]
+    return found
+
+
+def _problems(data: Any) -> list[str]:
     from ..tasks.registry import TASKS
 
     if not isinstance(data, dict):
         return [f"a results file is a JSON object, got {type(data).__name__}"]
-    found = _non_finite(data)
-    for err in sorted(Draft202012Validator(schema()).iter_errors(data), key=lambda e: e.path):
-        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
-        found.append(f"schema: {where}: {err.message}")
+    found, deep = _walk(data)
+    if deep:
+        return found
+    for err in sorted(_validator().iter_errors(data), key=lambda e: e.path):
+        where = "/".join(_key(str(p)) for p in err.absolute_path) or "(top level)"
+        found.append(f"schema: {where}: {_cut(err.message)}")
     if found:
         return found
+    created = _created_problem(data["created_utc"])
+    if created:
+        found.append(created)
     spec = PROTOCOLS.get(data["protocol"])
     if spec is None:
         found.append(f"unknown protocol {data['protocol']!r}")
@@ -143,16 +213,21 @@ def problems(data: Any) -> list[str]:
         if sorted(seeds) != sorted(data["seeds"]["eval"]):
             found.append(f"evaluations[{i}]: episode seeds differ from seeds.eval")
     if spec is not None:
+        train = data["seeds"]["train"]
+        if data["seeds"]["eval"] != spec.eval_seeds(train):
+            expect = spec.eval_seeds(train)
+            found.append(f"seeds.eval are not protocol {spec.id!r}'s evaluation seeds for "
+                         f"seeds.train {train} ({expect[0]} .. {expect[-1]}, in order)")
         if spec.trains:
             steps = [ev["step"] for ev in evals]
             if steps != spec.eval_steps()[:len(steps)] or len(steps) != len(spec.eval_steps()):
-                found.append(f"evaluation steps {steps} do not follow protocol {spec.id!r} "
-                             f"(every {spec.eval_every} up to {spec.train_steps})")
+                found.append(f"evaluation steps {_cut(str(steps))} do not follow protocol "
+                             f"{spec.id!r} (every {spec.eval_every} up to {spec.train_steps})")
             if any(ev["task"] != task for ev in evals):
                 found.append(f"a training protocol evaluates on its task {task!r} only")
         elif sorted(ev["task"] for ev in evals) != sorted(spec.eval_tasks):
             found.append(f"protocol {spec.id!r} evaluates on {list(spec.eval_tasks)}, "
-                         f"the file has {[ev['task'] for ev in evals]}")
+                         f"the file has {_cut(str([ev['task'] for ev in evals]))}")
         if any(ev["n_episodes"] != spec.eval_episodes for ev in evals):
             found.append(f"protocol {spec.id!r} needs {spec.eval_episodes} episodes per evaluation")
     if not found:
@@ -163,22 +238,46 @@ def problems(data: Any) -> list[str]:
     return found
 
 
-def load(path: str | os.PathLike) -> Any:
+def loads(text: str, allow_nan: bool = True) -> Any:
+    """Parse results JSON; a :class:`ValueError` ``"not valid JSON: ..."`` for bad input.
+
+    Duplicate keys are refused, as is nesting too deep for the parser; ``NaN`` and
+    ``Infinity`` become floats (for :func:`problems` to name) or, with ``allow_nan=False``,
+    are refused.
+    """
+    def pairs(items: list[tuple[str, Any]]) -> dict:
+        out: dict = {}
+        for key, value in items:
+            if key in out:
+                raise ValueError(f"duplicate key {_key(key)}")
+            out[key] = value
+        return out
+
+    def constant(name: str) -> float:
+        if not allow_nan:
+            raise ValueError(f"{name} is not allowed (JSON has no NaN or Infinity)")
+        return float(name)
+
     try:
-        return json.loads(Path(path).read_text(), parse_constant=lambda c: float(c))
+        return json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+    except RecursionError:
+        raise ValueError("not valid JSON: nested too deeply") from None
+    except ValueError as exc:  # JSONDecodeError, a duplicate key, an over-long integer
+        raise ValueError(f"not valid JSON: {_cut(str(exc))}") from None
+
+
+def load(path: str | os.PathLike) -> Any:
+    """:func:`loads` of a file; a :class:`ValueError` naming the file for any failure."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"cannot read {str(path)!r}: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{str(path)!r} is not valid JSON: {exc}") from None
-
-
-def write_atomic(path: str | os.PathLike, data: Any) -> Path:
-    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+        return loads(text)
+    except ValueError as exc:
+        raise ValueError(f"{str(path)!r} is {exc}") from None
+
+
+def write_json(path: str | os.PathLike, data: Any) -> Path:
+    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
+    return atomic.write_atomic(path, json.dumps(data, indent=1, allow_nan=False) + "\n")

@@ -1,26 +1,33 @@
 """Run a protocol: train an agent with evaluation marks, or evaluate a checkpoint; write results.
 
 Evaluation belongs to the runner alone: a separate environment, its own seeds (the same
-episodes at every mark), only ``agent.act``, and every episode counted. Progress (evaluations
-so far) is saved next to the agent's checkpoint at every mark, so rerunning the same command
-after an interruption resumes from the last mark.
+episodes at every mark), only ``agent.act``, and every episode counted. At every mark the
+agent's checkpoint, its run record (``run.json``) and the progress so far are saved, so
+rerunning the same command after an interruption resumes from the last mark. A run holds an
+exclusive lock on its directory: a second run into the same directory is refused.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import hashlib
 import json
+import logging
 import os
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 import gymnasium as gym
 
-from ..agents.base import Agent, check_checkpoint, make_agent
+from ..agents.base import Agent, agent_specs, make_agent, read_run_record, write_run_record
 from ..tasks.wrappers import VirtualClutch
 from . import results
 from .specs import Protocol, get_protocol
+
+log = logging.getLogger(__name__)
 
 
 def env_factory(task: str, agent: Agent) -> Callable[[], gym.Env]:
@@ -49,19 +56,42 @@ def evaluate(agent: Agent, env: gym.Env, seeds: list[int]) -> list[dict]:
     return episodes
 
 
-def _agent_record(agent: Agent, trained_steps: int | None = None) -> dict:
-    import hashlib
+def _config_hash(agent: Agent) -> str:
+    return hashlib.sha256(json.dumps(agent.config(), sort_keys=True).encode()).hexdigest()[:12]
 
-    cfg = agent.config()
-    record = {"name": agent.name, "preset": agent.preset,
-              "config_hash": hashlib.sha256(json.dumps(cfg, sort_keys=True).encode())
-              .hexdigest()[:12], "config": cfg}
+
+def _agent_record(agent: Agent, trained_steps: int | None = None) -> dict:
+    record = {"name": agent.name, "preset": agent.preset, "config_hash": _config_hash(agent),
+              "config": agent.config(), "overrides": agent.overrides}
     if trained_steps is not None:
         record["trained_steps"] = trained_steps
     return record
 
 
-def _check_out_dir(out: Path) -> None:
+def check_device(device: str | None) -> None:
+    """Refuse a torch device that does not parse or is not present on this machine."""
+    if device is None:
+        return
+    import torch
+
+    try:
+        kind = torch.device(device).type
+    except (RuntimeError, TypeError):
+        raise ValueError(f"unknown torch device {device!r} (e.g. cpu, cuda, cuda:1)") from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r} asked for, but CUDA is not available here")
+    if kind == "mps" and not torch.backends.mps.is_available():
+        raise ValueError(f"device {device!r} asked for, but MPS is not available here")
+    if kind not in ("cpu", "cuda", "mps"):
+        raise ValueError(f"device {device!r} is not supported (cpu, cuda or mps)")
+
+
+def _check_out_dir(out: str | os.PathLike) -> Path:
+    if not str(out).strip():
+        raise ValueError("output directory is empty: give --out a directory")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"output directory {str(out)!r} is a file")
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".write-test-{os.getpid()}"
@@ -69,16 +99,49 @@ def _check_out_dir(out: Path) -> None:
         probe.unlink()
     except OSError as exc:
         raise ValueError(f"output directory {str(out)!r} is not writable: {exc.strerror}") from None
+    return out
+
+
+@contextlib.contextmanager
+def _locked(run_dir: Path) -> Iterator[None]:
+    """An exclusive lock on ``run_dir`` for as long as the run lasts (released if it dies)."""
+    import fcntl
+
+    path = run_dir / "lock"
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EAGAIN, errno.EACCES):
+                raise
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+            raise ValueError(f"{str(run_dir)!r} is in use by process {holder}: wait for it to "
+                             "finish or use another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
 
 
 class _Progress:
-    """tqdm bar with steps/s, last evaluation success and ETA; silent when not a TTY."""
+    """A tqdm bar (steps/s, last evaluation success, ETA) on a terminal, and the run's phase
+    lines (``needlebench`` loggers: demonstrations, pretraining, training, evaluations), above
+    the bar on a terminal and one per line without one."""
 
-    def __init__(self, total: int, start: int, enabled: bool) -> None:
+    def __init__(self, total: int, start: int, bar: bool, lines: bool) -> None:
         from tqdm import tqdm
 
         self.bar = tqdm(total=total, initial=start, unit="step", dynamic_ncols=True,
-                        disable=not enabled, smoothing=0.05)
+                        disable=not bar, smoothing=0.05)
+        self.logger, self.handler = logging.getLogger("needlebench"), None
+        if lines:
+            write = tqdm.write if bar else (lambda m: print(m, file=sys.stderr, flush=True))
+            self.handler = _Lines(write)
+            self.level = self.logger.level
+            self.logger.addHandler(self.handler)
+            self.logger.setLevel(logging.INFO)
 
     def step(self, last_success: float | None) -> None:
         self.bar.update(1)
@@ -87,27 +150,62 @@ class _Progress:
 
     def close(self) -> None:
         self.bar.close()
+        if self.handler is not None:
+            self.logger.removeHandler(self.handler)
+            self.logger.setLevel(self.level)
+            self.handler = None
+
+
+class _Lines(logging.Handler):
+    def __init__(self, write: Callable[[str], Any]) -> None:
+        super().__init__(logging.INFO)
+        self.write = write
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.write(f"[{time.strftime('%H:%M:%S')}] {record.getMessage()}")
+
+
+def run_dir_name(agent: Agent, task: str, protocol: str, seed: int) -> str:
+    """``<agent>-<task>-<protocol>-s<seed>``, plus the config hash when overrides are set."""
+    name = f"{agent.name}-{task}-{protocol}-s{seed}"
+    return f"{name}-{_config_hash(agent)}" if agent.overrides else name
 
 
 def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: str | os.PathLike,
           preset: str | None = None, device: str | None = None,
-          progress: bool | None = None) -> Path:
-    """Train ``agent_name`` on ``task`` under a training protocol; returns the results file."""
+          progress: bool | None = None, overrides: Mapping[str, Any] | None = None) -> Path:
+    """Train ``agent_name`` on ``task`` under a training protocol; returns the results file.
+
+    ``preset`` defaults to the protocol's (``smoke``) where the agent has it, else the agent's
+    own default. ``overrides`` change hyperparameters of the preset (``--set key=value``).
+    ``progress``: None shows a bar on a terminal and phase lines always; False is silent.
+    """
     spec = protocol if isinstance(protocol, Protocol) else get_protocol(protocol)
     if not spec.trains:
         raise ValueError(f"protocol {spec.id!r} evaluates a checkpoint: use `needlebench eval`")
     if task not in gym.registry:
         raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
-    out = Path(out)
-    _check_out_dir(out)
-    agent = make_agent(agent_name, seed=seed, preset=preset, device=device)
-    run_dir = out / f"{agent.name}-{task}-{spec.id}-s{seed}"
+    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
+        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
+    check_device(device)
+    out = _check_out_dir(out)
+    specs = agent_specs()
+    if preset is None and agent_name in specs and spec.preset in specs[agent_name].presets:
+        preset = spec.preset
+    agent = make_agent(agent_name, seed=seed, preset=preset, device=device, overrides=overrides)
+    run_dir = out / run_dir_name(agent, task, spec.id, seed)
     run_dir.mkdir(exist_ok=True)
+    with _locked(run_dir):
+        return _train(agent, task, spec, seed, out, run_dir, progress)
+
+
+def _train(agent: Agent, task: str, spec: Protocol, seed: int, out: Path, run_dir: Path,
+           progress: bool | None) -> Path:
     state_file = run_dir / "progress.json"
     evaluations, start, elapsed, saved = [], 0, 0.0, {}
     if state_file.exists():  # resume from the last checkpointed mark
         saved = json.loads(state_file.read_text())
-        if saved["agent"] != _agent_record(agent)["config_hash"]:
+        if saved["agent"] != _config_hash(agent):
             raise ValueError(f"{str(run_dir)!r} holds a run with another config; use a new --out")
         start, elapsed = saved["step"], saved["wall_time_s"]
         evaluations = [e for e in saved["evaluations"] if e["step"] <= start]
@@ -120,29 +218,34 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     seeds = spec.eval_seeds(seed)
     marks = set(spec.eval_steps())
     writer = _tensorboard(run_dir, start)
-    bar = _Progress(spec.train_steps, start, sys.stderr.isatty() if progress is None else progress)
+    bar = _Progress(spec.train_steps, start, sys.stderr.isatty() if progress is None else progress,
+                    progress is not False)
+    log.info("%s (%s) on %s, %s, seed %d: steps %d to %d -> %s", agent.name, agent.preset, task,
+             spec.id, seed, start, spec.train_steps, run_dir)
     t0 = time.perf_counter() - elapsed
 
-    def log(step: int, scalars: Mapping[str, float] | None) -> None:
-        if writer is not None:
-            for key, value in (scalars or {}).items():
-                writer.add_scalar(key, value, step)
+    def write(step: int, scalars: Mapping[str, float] | None) -> None:
+        for key, value in (scalars or {}).items():
+            writer.add_scalar(key, value, step)
 
     def callback(step: int, scalars: Mapping[str, float] | None = None) -> bool:
         bar.step(evaluations[-1]["success_rate"] if evaluations else None)
-        log(step, scalars)
+        write(step, scalars)
         if step not in marks:
             return False
         ev = results.evaluation(step, task, evaluate(agent, eval_env, seeds))
         evaluations.append(ev)
-        log(step, {"eval/success_rate": ev["success_rate"], "eval/mean_return": ev["mean_return"]})
-        if writer is not None:
-            writer.flush()
-        agent.save(run_dir / "checkpoint")
-        results.write_atomic(state_file, {"step": step, "evaluations": evaluations,
-                                          "wall_time_s": time.perf_counter() - t0,
-                                          "agent": _agent_record(agent)["config_hash"],
-                                          "environment": run_env})
+        log.info("step %d: evaluation success %.2f over %d episodes", step, ev["success_rate"],
+                 ev["n_episodes"])
+        write(step, {"eval/success_rate": ev["success_rate"], "eval/mean_return": ev["mean_return"]})
+        writer.flush()
+        checkpoint = run_dir / "checkpoint"
+        agent.save(checkpoint)
+        write_run_record(checkpoint, agent, task=task, protocol=spec.id, step=step,
+                         commit=run_env.get("git", {}).get("commit"))
+        results.write_json(state_file, {"step": step, "evaluations": evaluations,
+                                        "wall_time_s": time.perf_counter() - t0,
+                                        "agent": _config_hash(agent), "environment": run_env})
         return True
 
     try:
@@ -155,43 +258,36 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
                          "same command to resume") from None
     finally:
         eval_env.close()
-        if writer is not None:
-            writer.close()
-    bar.close()
+        writer.close()
+        bar.close()
     data = results.build(spec.id, task, _agent_record(agent), seed, seeds, evaluations,
                          time.perf_counter() - t0, run_env)
     found = results.problems(data)
     if found:
         raise RuntimeError("the run produced an invalid results file: " + "; ".join(found))
-    return results.write_atomic(out / f"{run_dir.name}.json", data)
+    return results.write_json(out / f"{run_dir.name}.json", data)
 
 
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
                         device: str | None = None, seed: int | None = None) -> Path:
     """Evaluate a trained checkpoint under an evaluation protocol (transfer, robustness).
 
-    ``seed`` (default: the training seed, from the run directory's name) picks the
-    evaluation episodes and names the results file.
+    The agent, its config, training task and seed come from the checkpoint's ``run.json``;
+    ``seed`` (default: the training seed) picks the evaluation episodes and names the file.
     """
     spec = get_protocol(protocol)
     if spec.trains:
         raise ValueError(f"protocol {spec.id!r} trains; evaluate with paper-transfer or "
                          "paper-robustness")
+    check_device(device)
     checkpoint = Path(checkpoint)
-    info = check_checkpoint(checkpoint, _peek_agent(checkpoint))
-    out = Path(out)
-    _check_out_dir(out)
-    cfg = info.get("config") or {}
-    if seed is None:
-        import re
-
-        found = re.search(r"-s(\d+)$", checkpoint.resolve().parent.name)
-        seed = int(found.group(1)) if found else 0
-    agent = make_agent(info["agent"], seed=seed, preset=cfg.get("preset"), device=device)
-    agent.load(checkpoint)
-    progress = checkpoint.parent / "progress.json"
-    trained = json.loads(progress.read_text())["step"] if progress.exists() else 0
-    train_task = _train_task(checkpoint)
+    record = read_run_record(checkpoint)
+    out = _check_out_dir(out)
+    agent = Agent.from_checkpoint(checkpoint, device=device)
+    seed = record["seed"] if seed is None else seed
+    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
+        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
+    trained, train_task = record["step"], record["task"]
     seeds = spec.eval_seeds(seed)
     t0 = time.perf_counter()
     evaluations = []
@@ -201,29 +297,12 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
         env.close()
     data = results.build(spec.id, train_task, _agent_record(agent, trained), seed, seeds,
                          evaluations, time.perf_counter() - t0)
-    name = f"{agent.name}-{train_task}-{spec.id}-s{seed}.json"
-    return results.write_atomic(out / name, data)
-
-
-def _peek_agent(checkpoint: Path) -> str:
-    meta = checkpoint / "agent.json"
-    if not meta.is_file():
-        raise ValueError(f"{str(checkpoint)!r} is not a needlebench checkpoint (no agent.json)")
-    return json.loads(meta.read_text()).get("agent", "")
-
-
-def _train_task(checkpoint: Path) -> str:
-    """The task a checkpoint was trained on, from its run directory's name."""
-    import re
-
-    match = re.search(r"(NeedlePick-[A-Za-z0-9-]*?-v\d+)", checkpoint.resolve().parent.name)
-    return match.group(1) if match else "NeedlePick-Standard-v0"
+    name = f"{run_dir_name(agent, train_task, spec.id, seed)}.json"
+    return results.write_json(out / name, data)
 
 
 def _tensorboard(run_dir: Path, start: int):
     """A writer for the run's scalars; a resumed run drops what was logged after ``start``."""
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard not installed: scalars stay in progress.json
-        return None
+    from torch.utils.tensorboard import SummaryWriter
+
     return SummaryWriter(str(run_dir / "tb"), purge_step=start + 1 if start else None)

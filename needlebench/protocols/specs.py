@@ -20,6 +20,7 @@ class Protocol:
     eval_episodes: int
     demo_steps: int = 0  # demonstration steps prefilled for agents that use demos
     eval_tasks: tuple[str, ...] = ()  # evaluation-only protocols: these tasks; else the train task
+    preset: str | None = None  # the agent preset run by default, by agents that have one
 
     @property
     def trains(self) -> bool:
@@ -47,8 +48,9 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
              "episodes each", 0, 0, 100, eval_tasks=ROBUSTNESS_TASKS),
     Protocol("quick-train", "CPU-sized: 20k steps, 10 evaluation episodes every 2k, 8k demo "
              "steps", 20_000, 2_000, 10, 8_000),
-    Protocol("smoke", "end to end in about two minutes on a CPU: 400 steps, 3 episodes every "
-             "200, 300 demo steps", 400, 200, 3, 300),
+    Protocol("smoke", "the pipeline end to end in about a minute on a CPU: 400 steps, 3 episodes "
+             "every 200, 300 demo steps, the agents' `smoke` preset", 400, 200, 3, 300,
+             preset="smoke"),
 )}
 
 

@@ -1,52 +1,21 @@
-"""``NeedlePickEnv``: pick a surgical needle off a plane with a two-jaw gripper.
-
-Every public quantity is in millimetres and radians (the simulator runs at a scaled world).
-
-**Actions** ``Discrete(9)``: 0 x−, 1 x+, 2 y−, 3 y+, 4 z−, 5 z+ (2 mm each), 6 yaw−, 7 yaw+
-(10° each), 8 toggle the jaw. ``step`` also takes the internal idle action :data:`IDLE` (9),
-outside the action space: it replaces moves that would leave the workspace, and the Virtual
-Clutch sends it.
-
-**Observations** (``obs_mode``):
-
-- ``"state"``: ``Box((17,), float32)``, privileged; fields and bounds in :data:`STATE_FIELDS`.
-- ``"rgbd"``: ``Dict`` with ``rgb`` ``(S, S, 3)`` uint8, ``depth`` ``(S, S, 1)`` uint8 over
-  :data:`~needlebench.tasks.camera.DEPTH_RANGE_MM` (depth noise applies here), ``depth_mm``
-  ``(S, S)`` float32 (noise-free metric depth), ``segmentation`` ``(S, S)`` uint8 labels
-  (0 background, 1 plane, 2 needle, 3 gripper), ``gripper_state`` ``Discrete(2)`` (1 = jaw
-  closed) and ``fsm_state`` ``Discrete(4)``. ``S`` is ``image_size`` (600).
-- ``"dsa"``: ``Box(0, 255, (64, 64, 3), uint8)``, Dynamic Spotlight Adaptation
-  (:mod:`needlebench.tasks.dsa`) from the noisy depth; ``dsa_renderer="fast"`` (default,
-  off-axis zoom render) or ``"exact"`` (segment and crop the full ``S`` × ``S`` frame);
-  ``zoom_margin`` (0.3) and ``mask_source`` (``"color"`` or ``"sim"``) as in the paper.
-- ``"mixed"``: ``Dict`` with ``image`` ``(64, 64, 3)`` uint8 (the DreamerV2 baseline's mixed
-  red/blue, blue, depth image) and the two scalars. ``"fast"`` renders it at 64 × 64,
-  ``"exact"`` area-resizes the full frame.
-
-**Rewards and termination**: the task FSM (:mod:`needlebench.tasks.fsm`): success +1 and
-``terminated``; timeout at step 100 −0.1 and ``truncated``; out of workspace −0.01; else −0.001.
-``info`` carries ``fsm_state``, ``is_success``, ``grasped``, ``lift_mm`` and
-``out_of_workspace`` on every step.
-
-**Initial state** (from ``self.np_random``): gripper tip uniform over the workspace's x/y (2 mm
-in from its edges) at 10.0–10.4 mm above the plane, yaw ±80°, jaw open; needle flat in the
-central region (:data:`NEEDLE_REGION_MM`), yaw ±180°. ``reset(options=...)`` accepts
-``needle_pose=(x, y, yaw)`` and ``gripper_pose=(x, y, z, yaw)`` to construct a scene.
-"""
+"""``NeedlePickEnv``: the needle-picking task (its contract is the class docstring)."""
 
 from __future__ import annotations
 
+import math
 import os
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from . import dsa, fsm
 from .camera import CLIP_MM, Camera, depth_to_uint8
 from .needles import Needle, make_needle, sample_needle
-from .scene import Scene
+from .scene import PLANE_HALF_MM, Scene
 
 WORKSPACE_MM = np.array([[-20.0, 20.0], [-30.0, 30.0], [0.0, 30.0]])  # 40 × 60 × 30
 NEEDLE_REGION_MM = np.array([[-8.0, 8.0], [-12.0, 12.0]])
@@ -54,7 +23,15 @@ START_HEIGHT_MM = (10.0, 10.4)
 START_YAW = np.radians(80.0)
 STEP_MM, STEP_YAW = 2.0, np.radians(10.0)
 
-# (dx, dy, dz, dyaw, toggle) per action; index 9 is the internal idle action.
+#: The names of the 9 actions of ``Discrete(9)``, by index.
+ACTION_NAMES = ("x-", "x+", "y-", "y+", "z-", "z+", "yaw-", "yaw+", "toggle_jaw")
+N_ACTIONS = len(ACTION_NAMES)
+X_MINUS, X_PLUS, Y_MINUS, Y_PLUS, Z_MINUS, Z_PLUS, YAW_MINUS, YAW_PLUS, TOGGLE = range(N_ACTIONS)
+#: The internal idle action: outside the action space (see :meth:`NeedlePickEnv.idle_next_step`);
+#: agents that model executed actions (DreamerfD, the demonstrations) encode idle as 9.
+IDLE = N_ACTIONS
+
+# (dx, dy, dz, dyaw, toggle) per action, then idle.
 ACTIONS = np.array(
     [
         [-STEP_MM, 0, 0, 0, 0], [STEP_MM, 0, 0, 0, 0],
@@ -65,10 +42,6 @@ ACTIONS = np.array(
         [0, 0, 0, 0, 0],
     ]
 )
-ACTION_NAMES = ("x-", "x+", "y-", "y+", "z-", "z+", "yaw-", "yaw+", "toggle_jaw")
-N_ACTIONS = len(ACTION_NAMES)
-TOGGLE, IDLE = 8, 9
-
 # name: (low, high); values are clipped to these bounds.
 STATE_FIELDS = {
     "tip_x_mm": (-20, 20), "tip_y_mm": (-30, 30), "tip_z_mm": (0, 30),
@@ -82,7 +55,86 @@ OBS_MODES = ("state", "rgbd", "dsa", "mixed")
 DSA_RENDERERS = ("fast", "exact")
 
 
+def _real(value: Any) -> bool:
+    """A finite real number (bools are not numbers here)."""
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)) and math.isfinite(value))
+
+
 class NeedlePickEnv(gym.Env):
+    """Pick a surgical needle off a plane with a two-jaw gripper (PyBullet, after Lin et al.).
+
+    ## Description
+
+    A dVRK-like gripper above a plane with a needle lying on it (:mod:`~needlebench.tasks.scene`,
+    :mod:`~needlebench.tasks.needles`) must grasp the needle and lift it. Every public quantity
+    is in millimetres and radians.
+
+    ## Action Space
+
+    ``Discrete(9)`` (:data:`ACTION_NAMES`): 0 x−, 1 x+, 2 y−, 3 y+, 4 z−, 5 z+ (2 mm each),
+    6 yaw−, 7 yaw+ (10° each), 8 toggle the jaw. A move that would leave the 40 × 60 × 30 mm
+    workspace (:data:`WORKSPACE_MM`) is replaced by idle. ``step`` refuses anything its space
+    does not contain; idle itself is internal, reached only through :meth:`idle_next_step`
+    (the Virtual Clutch's way).
+
+    ## Observation Space
+
+    By ``obs_mode``:
+
+    - ``"state"``: ``Box((17,), float32)``, privileged; fields and bounds in :data:`STATE_FIELDS`.
+    - ``"rgbd"``: ``Dict`` with ``rgb`` ``(S, S, 3)`` uint8, ``depth`` ``(S, S, 1)`` uint8 over
+      :data:`~needlebench.tasks.camera.DEPTH_RANGE_MM` (depth noise applies here), ``depth_mm``
+      ``(S, S)`` float32 (noise-free metric depth), ``segmentation`` ``(S, S)`` uint8 labels
+      (0 background, 1 plane, 2 needle, 3 gripper), ``gripper_state`` ``Discrete(2)`` (1 = jaw
+      closed) and ``fsm_state`` ``Discrete(4)``; ``S`` is ``image_size``.
+    - ``"dsa"``: ``Box(0, 255, (64, 64, 3), uint8)``, Dynamic Spotlight Adaptation
+      (:mod:`~needlebench.tasks.dsa`) from the noisy depth.
+    - ``"mixed"``: ``Dict`` with ``image`` ``(64, 64, 3)`` uint8 (the DreamerV2 baseline's mixed
+      red/blue, blue, depth image) and the two scalars.
+
+    ## Rewards
+
+    The task FSM (:mod:`~needlebench.tasks.fsm`): success (grasped, lifted ≥ 6 mm) +1; the
+    horizon's last step −0.1; a move replaced by idle at the workspace's edge −0.01; else −0.001.
+
+    ## Starting State
+
+    From ``self.np_random``: gripper tip uniform over the workspace's x/y (2 mm in from its
+    edges) at 10.0–10.4 mm above the plane, yaw ±80°, jaw open; needle flat in the central region
+    (:data:`NEEDLE_REGION_MM`), yaw ±180°. ``reset(options=...)`` takes ``needle_pose=(x, y,
+    yaw)`` (the needle on the 200 × 200 mm plane) and ``gripper_pose=(x, y, z, yaw)`` (the tip
+    in the workspace); yaws within ±2π; anything else is refused. Every episode runs in a freshly
+    built world: the same seed gives the same episode whatever ran before.
+
+    ## Episode End
+
+    ``terminated`` on success; ``truncated`` on step ``horizon``. The env truncates itself: the
+    registered ids add no ``TimeLimit`` (``spec.max_episode_steps`` is ``None``), so
+    ``gym.make(id, horizon=200)`` runs 200 steps. A ``step`` after the end raises
+    :class:`gymnasium.error.ResetNeeded`. ``info`` carries ``fsm_state``, ``is_success``,
+    ``grasped``, ``lift_mm`` and ``out_of_workspace`` on every step.
+
+    ## Arguments
+
+    - ``needle``: ``"standard"``, ``"small"``, ``"large"``, ``"irregular1"``, ``"irregular2"``,
+      ``"random"`` (a new procedural needle every episode) or a mesh path (millimetres, lying
+      flat; :func:`~needlebench.tasks.needles.mesh_needle`).
+    - ``obs_mode``: ``"state"`` (default), ``"rgbd"``, ``"dsa"``, ``"mixed"``.
+    - ``depth_noise``: η in [0, 1]; noise 255·η·N(0, 1) on the uint8 depth, from its own stream.
+    - ``image_size``: ``S``, 16–2048 (600). ``render_mode``: ``None`` or ``"rgb_array"``.
+    - ``horizon``: steps per episode (100).
+    - ``dsa_renderer``: ``"fast"`` (off-axis zoom render at 64 × 64) or ``"exact"`` (segment and
+      crop the full frame; for ``"mixed"``, area-resize it); ``zoom_margin`` (0.3, in [0, 5])
+      and ``mask_source`` (``"color"`` or ``"sim"``) as in the paper.
+
+    ## Version History
+
+    - v0: initial release. Since: ``step`` refuses the internal idle action 9 and steps after
+      the end; the ids carry no ``TimeLimit``; an episode no longer depends on the ones before
+      it in the same env (it used to, slightly, after grasps and pushes).
+    """
+
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
@@ -103,17 +155,18 @@ class NeedlePickEnv(gym.Env):
             raise ValueError(f"unknown dsa_renderer {dsa_renderer!r}; choose 'fast' or 'exact'")
         if mask_source not in dsa.MASK_SOURCES:
             raise ValueError(f"unknown mask_source {mask_source!r}; choose 'color' or 'sim'")
-        if not (isinstance(zoom_margin, (int, float)) and 0.0 <= zoom_margin <= 5.0):
+        if not (_real(zoom_margin) and 0.0 <= zoom_margin <= 5.0):
             raise ValueError(f"zoom_margin must be a number in [0, 5], got {zoom_margin!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
-        if not (isinstance(depth_noise, (int, float)) and 0.0 <= depth_noise <= 1.0):
+        if not (_real(depth_noise) and 0.0 <= depth_noise <= 1.0):
             raise ValueError(f"depth_noise must be a number in [0, 1], got {depth_noise!r}")
-        if not (isinstance(image_size, (int, np.integer)) and 16 <= image_size <= 2048):
+        if not (_real(image_size) and isinstance(image_size, (int, np.integer))
+                and 16 <= image_size <= 2048):
             raise ValueError(f"image_size must be an integer in [16, 2048], got {image_size!r}")
-        if not (isinstance(horizon, (int, np.integer)) and horizon >= 1):
+        if not (_real(horizon) and isinstance(horizon, (int, np.integer)) and horizon >= 1):
             raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
-        self._random_needle = needle == "random"
+        self._random_needle = isinstance(needle, str) and needle == "random"
         self._needle: Needle = None if self._random_needle else make_needle(needle)
         self.obs_mode = obs_mode
         self.depth_noise = float(depth_noise)
@@ -148,12 +201,20 @@ class NeedlePickEnv(gym.Env):
         self._needle_z0 = 0.0
         self._fsm_state = fsm.FSMState.IN_PROGRESS
         self._noise_rng: np.random.Generator | None = None
+        self._ended = True  # no episode yet
+        self._idle_next = False
 
     # ------------------------------------------------------------ gym API
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"reset options must be a dict or None, got {options!r}")
         options = dict(options or {})
+        unknown = sorted(set(options) - {"needle_pose", "gripper_pose"}, key=repr)
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; known: needle_pose, gripper_pose")
+        poses = {k: self._pose_option(v, k) for k, v in options.items()}
+        super().reset(seed=seed)
         rng = self.np_random
         needle = sample_needle(rng) if self._random_needle else self._needle
         tip = np.array([rng.uniform(*(WORKSPACE_MM[0] + [2, -2])),
@@ -165,38 +226,67 @@ class NeedlePickEnv(gym.Env):
         # Depth noise has its own stream so the initial states of one seed do not depend on
         # the noise level.
         self._noise_rng = np.random.default_rng(rng.integers(2**63))
-        if "needle_pose" in options:
-            nx, ny, nyaw = self._pose_option(options.pop("needle_pose"), 3, "needle_pose")
-            nxy = np.array([nx, ny])
-        if "gripper_pose" in options:
-            *tip, yaw = self._pose_option(options.pop("gripper_pose"), 4, "gripper_pose")
-            tip = np.array(tip)
-        if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; "
-                             "known: needle_pose, gripper_pose")
+        if "needle_pose" in poses:
+            *nxy, nyaw = poses["needle_pose"]
+            reach = PLANE_HALF_MM - max(needle.footprint) / 2
+            if max(abs(nxy[0]), abs(nxy[1])) > reach:
+                raise ValueError(f"reset option needle_pose={options['needle_pose']!r} puts the "
+                                 f"needle off the plane (|x|, |y| <= {reach:.0f} mm for it)")
+        if "gripper_pose" in poses:
+            *tip, yaw = poses["gripper_pose"]
         self.scene.place_needle(needle, nxy, nyaw)
         self.scene.place_gripper(tip, yaw)
         self._needle_z0 = float(self.scene.needle_pose()[0][2])
         self._t = 0
         self._fsm_state = fsm.FSMState.IN_PROGRESS
+        self._ended, self._idle_next = False, False
         return self._observe(), self._info(False)
 
     @staticmethod
-    def _pose_option(value, n: int, name: str) -> list[float]:
-        arr = np.asarray(value, dtype=float).ravel()
-        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+    def _pose_option(value: Any, name: str) -> list[float]:
+        """``needle_pose`` (x, y, yaw) or ``gripper_pose`` (x, y, z, yaw), checked."""
+        n = 3 if name == "needle_pose" else 4
+        try:
+            arr = np.asarray(value, dtype=float).ravel()
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (n,) or not np.all(np.isfinite(arr)):
             raise ValueError(f"reset option {name} must be {n} finite numbers, got {value!r}")
+        box = WORKSPACE_MM
+        if n == 4 and (np.any(arr[:3] < box[:, 0]) or np.any(arr[:3] > box[:, 1])):
+            ranges = ", ".join(f"{a}: {lo:g}..{hi:g}" for a, (lo, hi) in zip("xyz", box))
+            raise ValueError(f"reset option {name}={value!r} puts the tip outside the workspace "
+                             f"({ranges} mm)")
+        if abs(arr[-1]) > 2 * np.pi:
+            raise ValueError(f"reset option {name}={value!r}: yaw {arr[-1]:g} rad is outside "
+                             "±2π")
         return arr.tolist()
 
     def step(self, action):
-        a = self._check_action(action)
+        idle, self._idle_next = self._idle_next, False
+        if self._ended:
+            raise ResetNeeded("NeedlePickEnv.step called after the episode ended (terminated or "
+                              "truncated) or before the first reset: call reset() first")
+        a = self.check_action(action)
+        if idle:
+            a = IDLE
         self._t += 1
         out = self._apply(a)
         lift = self._lift()
         outcome = fsm.transition(self.scene.grasped, lift, out, self._t, self.horizon)
         self._fsm_state = outcome.state
+        self._ended = outcome.terminated or outcome.truncated
         obs = self._observe()
         return obs, outcome.reward, outcome.terminated, outcome.truncated, self._info(out, lift)
+
+    def idle_next_step(self) -> None:
+        """Make the next :meth:`step` idle: its action is still checked but not carried out.
+
+        How a wrapper (the Virtual Clutch, :class:`~needlebench.tasks.wrappers.VirtualClutch`)
+        reaches the internal idle action through the wrappers below it: it calls this, then
+        steps its inner env with the agent's action as usual. Only the next step is affected.
+        """
+        self._idle_next = True
 
     def render(self):
         if self.render_mode == "rgb_array":
@@ -210,17 +300,12 @@ class NeedlePickEnv(gym.Env):
 
     # ------------------------------------------------------------ dynamics
 
-    def _check_action(self, action) -> int:
-        arr = np.asarray(action)
-        if arr.size != 1 or arr.dtype.kind not in "iu" or isinstance(action, bool):
-            raise ValueError(
-                f"invalid action {action!r}: expected an integer in 0..{N_ACTIONS - 1}"
-            )
-        a = int(arr.reshape(()))
-        if not 0 <= a <= IDLE:
-            raise ValueError(f"invalid action {a}: expected an integer in 0..{N_ACTIONS - 1} "
-                             f"(or the internal idle action {IDLE})")
-        return a
+    def check_action(self, action: Any) -> int:
+        """``action`` as an int if the action space contains it, else a ValueError naming it."""
+        if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):
+            raise ValueError(f"invalid action {action!r}: expected an integer in "
+                             f"0..{N_ACTIONS - 1} (an int or a 0-d integer array)")
+        return int(action)
 
     def in_workspace(self, tip: np.ndarray) -> bool:
         eps = 1e-9

@@ -29,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
+from .skeleton import resample, skeleton, smooth, voxel_centres
+
 NAMED = ("standard", "small", "large", "irregular1", "irregular2")
 
 #: Ranges the procedural ``random`` needle is drawn from (uniform).
@@ -40,6 +43,14 @@ RANDOM_RANGES = {
 }
 
 _MIN_SPAN_MM, _MAX_SPAN_MM = 2.0, 40.0
+
+#: Bounds on the work of loading a user mesh (each refused with a ValueError when exceeded).
+MESH_LIMITS = {
+    "file_bytes": 64 * 2**20,
+    "triangles": 1_000_000,
+    "surface_samples": 20_000_000,  # points sampled on the triangles to voxelise them
+    "voxels": 500_000,  # filled voxels (the wire's volume / pitch^3)
+}
 
 
 @dataclass(frozen=True)
@@ -191,9 +202,8 @@ def _cached_mesh(name: str, pts: np.ndarray, radius: float) -> str:
     key = hashlib.sha256(np.round(pts, 6).tobytes() + repr(radius).encode()).hexdigest()[:12]
     path = cache_dir() / f"{name}-{key}.obj"
     if not path.exists():
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tube_mesh(pts, radius).export(tmp, file_type="obj")
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            tube_mesh(pts, radius).export(tmp, file_type="obj")
     return str(path)
 
 
@@ -245,82 +255,56 @@ def mesh_needle(path: str | os.PathLike) -> Needle:
     """A user needle mesh (any format trimesh reads, in millimetres, lying flat in x–y).
 
     The wire radius is half the mesh's height; the centreline is the skeleton of a voxelisation
-    (:func:`_skeleton`), smoothed and resampled; collision pieces are capsules along it, as
-    for generated needles. The mesh itself is the visual.
+    (:mod:`~needlebench.tasks.skeleton`), smoothed and resampled; collision pieces are capsules
+    along it, as for generated needles. The mesh itself is the visual. The work is bounded
+    (:data:`MESH_LIMITS`): a mesh past a limit is refused before anything large is allocated.
     """
     import trimesh
 
     p = Path(path)
+    name = repr(str(p))
     if not p.is_file():
-        raise ValueError(f"needle mesh {str(p)!r} does not exist")
+        raise ValueError(f"needle mesh {name} does not exist")
+    size = p.stat().st_size
+    if size > MESH_LIMITS["file_bytes"]:
+        raise ValueError(f"needle mesh {name} is {size / 2**20:.0f} MiB; a needle mesh must be at "
+                         f"most {MESH_LIMITS['file_bytes'] / 2**20:.0f} MiB")
     try:
         mesh = trimesh.load(p, force="mesh")
     except Exception as exc:  # trimesh raises many types for unreadable files
-        raise ValueError(f"needle mesh {str(p)!r} could not be read: {exc}") from None
+        # A file whose content is not what its suffix says can fail deep inside a loader (an
+        # STL reader looking for a text encoder, say): say what the file is not.
+        reason = "" if isinstance(exc, ImportError) else f": {exc}"
+        raise ValueError(f"needle mesh {name} is not a readable {p.suffix or 'mesh'} file"
+                         f"{reason}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"needle mesh {str(p)!r} contains no triangles")
+        raise ValueError(f"needle mesh {name} contains no triangles (is it a {p.suffix} mesh?)")
+    if len(mesh.faces) > MESH_LIMITS["triangles"]:
+        raise ValueError(f"needle mesh {name} has {len(mesh.faces)} triangles; at most "
+                         f"{MESH_LIMITS['triangles']} are accepted")
     span = mesh.extents
     if not (_MIN_SPAN_MM <= span.max() <= _MAX_SPAN_MM) or not np.all(np.isfinite(span)):
         raise ValueError(
-            f"needle mesh {str(p)!r} spans {span.max():.3g} units; needlebench expects a needle "
+            f"needle mesh {name} spans {span.max():.3g} units; needlebench expects a needle "
             f"in millimetres between {_MIN_SPAN_MM:g} and {_MAX_SPAN_MM:g} mm long"
         )
     thickness = float(span[2])
     if thickness > 0.5 * span[:2].max():
         raise ValueError(
-            f"needle mesh {str(p)!r} is {thickness:.3g} mm tall for {span[:2].max():.3g} mm long; "
+            f"needle mesh {name} is {thickness:.3g} mm tall for {span[:2].max():.3g} mm long; "
             "a needle must lie flat in the x-y plane"
         )
     radius = max(thickness / 2, 0.2)
-    pitch = radius / 2
-    centres = np.asarray(mesh.voxelized(pitch).fill().points)
+    centres = voxel_centres(mesh.triangles, radius / 2, name, MESH_LIMITS["surface_samples"],
+                            MESH_LIMITS["voxels"])
     if len(centres) < 4:
-        raise ValueError(f"needle mesh {str(p)!r} is too small to build collision pieces from")
-    line = _resample(_smooth(_skeleton(centres, pitch)), 48)
+        raise ValueError(f"needle mesh {name} is too small to build collision pieces from")
+    line = resample(smooth(skeleton(centres, radius / 2)), 48)
     offset = np.array([*line.mean(0)[:2], mesh.bounds[0, 2] + radius])
     line = line - offset
     line[:, 2] = 0.0
     return Needle(f"mesh:{p.name}", line, radius, _capsules(line, radius), str(p.resolve()),
                   tuple(-offset))
-
-
-def _skeleton(pts: np.ndarray, pitch: float) -> np.ndarray:
-    """A centreline through voxel centres: mean position of each geodesic-distance level.
-
-    Hop distances on the voxel adjacency graph are measured from one end of the needle (the
-    voxel farthest from an arbitrary one, the usual double sweep).
-    """
-    adjacent = np.linalg.norm(pts[:, None] - pts[None], axis=2) <= pitch * 1.75
-
-    def hops(start: int) -> np.ndarray:
-        dist = np.full(len(pts), -1)
-        dist[start], frontier, level = 0, np.array([start]), 0
-        while frontier.size:
-            level += 1
-            nxt = np.flatnonzero(adjacent[frontier].any(0) & (dist < 0))
-            dist[nxt] = level
-            frontier = nxt
-        return dist
-
-    first = hops(0)
-    h = hops(int(np.argmax(first)))
-    h = np.where(h < 0, h.max() + 1, h)  # disconnected crumbs go to the end
-    levels = np.unique(h)
-    return np.array([pts[h == k].mean(0) for k in levels])
-
-
-def _smooth(pts: np.ndarray, window: int = 5) -> np.ndarray:
-    if len(pts) <= window:
-        return pts
-    kernel = np.ones(window) / window
-    inner = np.stack([np.convolve(pts[:, k], kernel, mode="valid") for k in range(3)], 1)
-    return np.concatenate([pts[:1], inner, pts[-1:]])
-
-
-def _resample(pts: np.ndarray, n: int) -> np.ndarray:
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    si = np.linspace(0, s[-1], n)
-    return np.stack([np.interp(si, s, pts[:, k]) for k in range(3)], 1)
 
 
 def make_needle(spec: str | os.PathLike) -> Needle:

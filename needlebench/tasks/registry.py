@@ -1,10 +1,12 @@
-"""The table of task ids. ``import needlebench`` registers every one with Gymnasium."""
+"""The table of task ids. ``import needlebench`` registers every one with Gymnasium.
+
+The ids add no ``TimeLimit`` (``max_episode_steps=None``): the env truncates itself at its
+``horizon`` with the FSM's timeout reward, so ``gym.make(id, horizon=200)`` runs 200 steps.
+"""
 
 from __future__ import annotations
 
 import gymnasium as gym
-
-from .fsm import HORIZON
 
 ENTRY_POINT = "needlebench.tasks.needle_pick:NeedlePickEnv"
 NEEDLES = {
@@ -33,5 +35,4 @@ TASKS: dict[str, dict] = _table()
 def register_all() -> None:
     for task_id, kwargs in TASKS.items():
         if task_id not in gym.registry:
-            gym.register(task_id, entry_point=ENTRY_POINT, kwargs=kwargs,
-                         max_episode_steps=HORIZON)
+            gym.register(task_id, entry_point=ENTRY_POINT, kwargs=kwargs, max_episode_steps=None)

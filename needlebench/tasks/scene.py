@@ -31,6 +31,7 @@ JAW_LENGTH_MM = 10.0
 JAW_OPEN_RAD = np.radians(22.5)  # each jaw; 45° between them
 _JAW_THICK, _JAW_DEPTH = 1.0, 2.0  # mm, along the opening direction / the hinge axis
 _GRASP_TOLERANCE_MM = 0.1
+PLANE_HALF_MM = 100.0  # the plane is 200 × 200 mm, centred on the workspace
 
 RED, GREEN, BLUE = (1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (0.0, 0.0, 1.0, 1.0)
 
@@ -49,17 +50,22 @@ class Scene:
 
     def __init__(self) -> None:
         self.cid = p.connect(p.DIRECT)
+        self._build()
+
+    def _build(self) -> None:
+        """Set up the world in the (empty) client: physics settings, plane and gripper."""
         cid = self.cid
         p.setGravity(0, 0, GRAVITY_MM * SIM_PER_MM, physicsClientId=cid)
         p.setTimeStep(TIME_STEP, physicsClientId=cid)
         p.setPhysicsEngineParameter(
             numSolverIterations=50, deterministicOverlappingPairs=1, physicsClientId=cid
         )
-        half = _s([100.0, 100.0, 1.0])
+        half = _s([PLANE_HALF_MM, PLANE_HALF_MM, 1.0])
         # A body without a visual shape is drawn from its collision shape, so the collision
-        # plane carries a tiny visual far below the scene instead.
-        hidden = p.createVisualShape(p.GEOM_SPHERE, radius=1e-3, visualFramePosition=(0, 0, -50),
-                                     rgbaColor=RED, physicsClientId=cid)
+        # plane carries a tiny visual far below the scene instead (a box: quick to build).
+        hidden = p.createVisualShape(p.GEOM_BOX, halfExtents=[1e-3] * 3,
+                                     visualFramePosition=(0, 0, -50), rgbaColor=RED,
+                                     physicsClientId=cid)
         self.plane = p.createMultiBody(
             0, p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid), hidden,
             basePosition=(0, 0, -half[2]), physicsClientId=cid,
@@ -79,7 +85,6 @@ class Scene:
             p.setCollisionFilterPair(self.gripper, self.plane, link, -1, 0, physicsClientId=cid)
         self.needle_body: int | None = None
         self.needle: Needle | None = None
-        self._needle_shapes: dict[str, tuple[int, int]] = {}
         self._grasp: int | None = None
         self.tip = np.zeros(3)
         self.yaw = 0.0
@@ -136,10 +141,7 @@ class Scene:
         self._wrist_above_tip = hinge_z + wrist_half[2]
         return body
 
-    def _needle_shapes_for(self, needle: Needle) -> tuple[int, int]:
-        key = needle.mesh_path or repr(needle.pieces)
-        if key in self._needle_shapes:
-            return self._needle_shapes[key]
+    def _needle_shapes(self, needle: Needle) -> tuple[int, int]:
         cid = self.cid
         kinds = [p.GEOM_CAPSULE] * len(needle.pieces)
         col = p.createCollisionShapeArray(
@@ -165,30 +167,26 @@ class Scene:
                 rgbaColors=[GREEN] * len(kinds),
                 physicsClientId=cid,
             )
-        if len(self._needle_shapes) < 8:  # the random task makes a new needle every episode
-            self._needle_shapes[key] = (col, vis)
         return col, vis
 
     # ------------------------------------------------------------ episode setup
 
     def place_needle(self, needle: Needle, xy: np.ndarray, yaw: float) -> None:
-        """(Re)create the needle body resting flat at ``xy`` (mm) with ``yaw`` (rad).
+        """Rebuild the world with the needle resting flat at ``xy`` (mm) with ``yaw`` (rad).
 
-        The body is rebuilt every episode so Bullet keeps no contact cache across episodes,
-        which makes an episode depend on its seed alone.
+        The world is built from scratch every episode (``resetSimulation``): Bullet carries
+        contact caches, solver and broadphase state from step to step, so only a fresh world
+        makes an episode depend on its seed alone, and it frees the bodies and shapes of the
+        last episode (PyBullet never gives back the memory of a removed body).
         """
         cid = self.cid
-        self.release()
-        if self.needle_body is not None:
-            p.removeBody(self.needle_body, physicsClientId=cid)
-        col, vis = self._needle_shapes_for(needle)
+        p.resetSimulation(physicsClientId=cid)
+        self._build()
+        col, vis = self._needle_shapes(needle)
         self.needle = needle
         self.needle_body = p.createMultiBody(
-            baseMass=0.01,
-            baseCollisionShapeIndex=col,
-            baseVisualShapeIndex=vis,
-            basePosition=_s([xy[0], xy[1], needle.wire_radius]),
-            baseOrientation=yaw_quat(yaw),
+            baseMass=0.01, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+            basePosition=_s([xy[0], xy[1], needle.wire_radius]), baseOrientation=yaw_quat(yaw),
             physicsClientId=cid,
         )
         p.changeDynamics(

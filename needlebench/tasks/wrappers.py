@@ -9,24 +9,28 @@ import numpy as np
 from gymnasium import spaces
 
 from . import dsa
-from .needle_pick import IDLE, TOGGLE
+from .needle_pick import TOGGLE
 
 H_CLUTCH = 6
 
 
-class VirtualClutch(gym.Wrapper):
-    """For the first ``h_clutch`` steps of an episode the agent's action is replaced by idle.
+class VirtualClutch(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """For the first ``h_clutch`` steps of an episode the agent's action is not carried out.
 
     (Paper, "Virtual Clutch": the world model's first posteriors are poor, so the first
-    actions are not executed.) While the clutch is engaged a closed jaw is opened first.
-    ``info["clutch_engaged"]`` says whether the step's action was replaced. ``h_clutch=0``
-    disables the clutch.
+    actions are not executed.) While the clutch is engaged a closed jaw is opened first, else
+    the gripper idles (:meth:`NeedlePickEnv.idle_next_step`); the agent's action is still
+    checked. ``info["clutch_engaged"]`` says whether the step's action was replaced.
+    ``h_clutch=0`` disables the clutch. The wrapper is recorded in ``env.spec``, so
+    ``gym.make(env.spec)`` rebuilds the clutched env.
     """
 
     def __init__(self, env: gym.Env, h_clutch: int = H_CLUTCH) -> None:
-        if not (isinstance(h_clutch, (int, np.integer)) and h_clutch >= 0):
+        if not (isinstance(h_clutch, (int, np.integer)) and not isinstance(h_clutch, bool)
+                and h_clutch >= 0):
             raise ValueError(f"h_clutch must be a non-negative integer, got {h_clutch!r}")
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, h_clutch=int(h_clutch))
+        gym.Wrapper.__init__(self, env)
         self.h_clutch = int(h_clutch)
         self._t = 0
 
@@ -38,11 +42,15 @@ class VirtualClutch(gym.Wrapper):
 
     def step(self, action):
         engaged = self._t < self.h_clutch
-        self._t += 1
         if engaged:
-            self.env.unwrapped._check_action(action)  # a bad action is still an error
-            action = TOGGLE if self.env.unwrapped.scene.jaw_closed else IDLE
+            base = self.env.unwrapped
+            if base.scene.jaw_closed:
+                base.check_action(action)  # a bad action is still an error
+                action = TOGGLE
+            else:
+                base.idle_next_step()
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self._t += 1  # a refused action takes no clutch step
         info["clutch_engaged"] = engaged
         return obs, reward, terminated, truncated, info
 

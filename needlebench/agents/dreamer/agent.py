@@ -1,14 +1,9 @@
-"""DreamerV2 and DreamerfD: world model, actor-critic in imagination, BC on demonstrations.
+"""DreamerV2 and DreamerfD: the agent that owns a world model, an actor-critic and the replays.
 
-One training update (:meth:`Dreamer.update`):
-
-1. world-model loss (image NLL, reward MSE, discount Bernoulli on γ·(1 − terminal), balanced KL)
-   on a policy batch, plus on a demonstration batch for DreamerfD; one optimiser step;
-2. imagination of ``horizon`` steps from every posterior state of both batches (detached: the
-   actor and critic never step the world model);
-3. actor: REINFORCE with the slow critic as baseline (β_r), entropy bonus (β_e), and for
-   DreamerfD behaviour cloning (β_bc) — the NLL of the demonstrated action that *follows* each
-   demo posterior state; critic: regression on λ-returns, slow copy every 100 updates.
+One training update (:meth:`Dreamer.update`): a policy batch and, for DreamerfD, a
+demonstration batch; one world-model step on both (:mod:`.world_model`); one actor and one
+critic step in imagination from every posterior state of both, with behaviour cloning on the
+demonstrations (:mod:`.behavior`).
 
 Actions inside the world model are 10-way one-hots: the 9 task actions plus idle, which is what
 the Virtual Clutch executes for the first ``h_clutch`` steps.
@@ -16,72 +11,27 @@ the Virtual Clutch executes for the first ``h_clutch`` steps.
 
 from __future__ import annotations
 
-import copy
+import logging
 from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import nn
 
-from ...tasks.needle_pick import IDLE, N_ACTIONS
-from ..base import Agent, Callback, EnvFactory, check_checkpoint
+from ...atomic import atomic_path
+from ...tasks.needle_pick import N_ACTIONS
+from ..base import Agent, Callback, EnvFactory, check_checkpoint, training_seed
+from ..collector import Collector, executed_action
+from ..demos import collect_demos
+from ..replay import Replay, observation_arrays
+from .behavior import ActorCritic
 from .config import DreamerConfig
-from .nets import MLP, ConvDecoder, ConvEncoder, scale_image
-from .replay import N_SCALARS, Replay, make_step, observation_arrays
-from .rssm import RSSM, kl_balance
+from .nets import scale_image
+from .rssm import sample_index
+from .world_model import WorldModel
 
 WM_ACTIONS = N_ACTIONS + 1  # + idle
-
-
-def lambda_return(reward: torch.Tensor, value: torch.Tensor, discount: torch.Tensor,
-                  lam: float) -> torch.Tensor:
-    """λ-returns for ``t < H``: ``reward[t]``/``discount[t]`` follow state t, ``value`` has H + 1."""
-    out, last = [], value[-1]
-    for t in reversed(range(reward.shape[0])):
-        last = reward[t] + discount[t] * ((1 - lam) * value[t + 1] + lam * last)
-        out.append(last)
-    return torch.stack(out[::-1])
-
-
-class WorldModel(nn.Module):
-    def __init__(self, cfg: DreamerConfig) -> None:
-        super().__init__()
-        self.cfg = cfg
-        self.encoder = ConvEncoder(cfg.cnn_depth)
-        embed = self.encoder.out_dim
-        self.mixed = cfg.obs == "mixed"
-        if self.mixed:  # the DreamerV2 baseline: scalars through an MLP encoder
-            self.scalar_encoder = MLP(N_SCALARS, cfg.units, cfg.units, 1)
-            embed += cfg.units
-        self.rssm = RSSM(embed, WM_ACTIONS, cfg.deter, cfg.stoch, cfg.classes, cfg.units)
-        feat = self.rssm.feat_dim
-        self.decoder = ConvDecoder(feat, cfg.cnn_depth)
-        self.reward = MLP(feat, 1, cfg.units, cfg.layers)
-        self.discount = MLP(feat, 1, cfg.units, cfg.layers)
-
-    def embed(self, image: torch.Tensor, scalars: torch.Tensor) -> torch.Tensor:
-        e = self.encoder(image)
-        if self.mixed:
-            e = torch.cat([e, self.scalar_encoder(scalars)], -1)
-        return e
-
-    def loss(self, data: dict[str, torch.Tensor]):
-        cfg = self.cfg
-        embed = self.embed(data["image"], data["scalars"])
-        post, prior = self.rssm.observe(embed, data["action"], data["is_first"])
-        feat = self.rssm.feat(post)
-        image_nll = 0.5 * (self.decoder(feat).float() - data["image"]).pow(2).sum((-3, -2, -1))
-        reward_loss = 0.5 * (self.reward(feat).squeeze(-1).float() - data["reward"]).pow(2)
-        cont = cfg.discount * (1.0 - data["is_terminal"])
-        disc_loss = F.binary_cross_entropy_with_logits(
-            self.discount(feat).squeeze(-1).float(), cont, reduction="none")
-        kl = kl_balance(post["logits"].float(), prior["logits"].float(), cfg.kl_balance,
-                        cfg.free_nats)
-        loss = (image_nll + cfg.reward_scale * reward_loss + disc_loss + cfg.kl_scale * kl).mean()
-        metrics = {"image_nll": image_nll.mean().item(), "reward_loss": reward_loss.mean().item(),
-                   "discount_loss": disc_loss.mean().item(), "kl": kl.mean().item()}
-        return loss, post, metrics
+log = logging.getLogger(__name__)
 
 
 class Dreamer(Agent):
@@ -95,22 +45,21 @@ class Dreamer(Agent):
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         torch.manual_seed(seed)
         self.rng = np.random.default_rng(seed)
-        self.wm = WorldModel(cfg).to(self.device)
-        feat = self.wm.rssm.feat_dim
-        self.actor = MLP(feat, N_ACTIONS, cfg.units, cfg.layers).to(self.device)
-        self.critic = MLP(feat, 1, cfg.units, cfg.layers).to(self.device)
-        self.slow_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        opt = lambda params, lr: torch.optim.AdamW(params, lr=lr, eps=cfg.adam_eps,  # noqa: E731
-                                                   weight_decay=cfg.weight_decay)
-        self.opt_model = opt(self.wm.parameters(), cfg.lr_model)
-        self.opt_actor = opt(self.actor.parameters(), cfg.lr_actor)
-        self.opt_critic = opt(self.critic.parameters(), cfg.lr_critic)
-        self.updates = 0
+        self.wm = WorldModel(cfg, WM_ACTIONS).to(self.device)
+        self.ac = ActorCritic(cfg, self.wm.rssm.feat_dim, N_ACTIONS, WM_ACTIONS).to(self.device)
         self._state = None  # acting state: (latent, previous action, step)
         self._episodes = 0  # episodes acted in (seeds the evaluation samples)
 
     def config(self) -> dict:
         return self.cfg.to_dict()
+
+    @property
+    def actor(self) -> torch.nn.Module:
+        return self.ac.actor
+
+    @property
+    def updates(self) -> int:
+        return self.ac.updates
 
     # ------------------------------------------------------------ acting
 
@@ -138,10 +87,10 @@ class Dreamer(Agent):
                                           sample=sample)
         logits = self.actor(self.wm.rssm.feat(latent)).float()
         if sample:
-            action = int(torch.distributions.Categorical(logits=logits).sample())
+            action = int(sample_index(logits.softmax(-1)))
         else:
             action = int(logits.argmax(-1))
-        executed = IDLE if t < self.h_clutch else action  # what the Virtual Clutch sends
+        executed = executed_action(action, t, self.h_clutch)
         prev = F.one_hot(torch.tensor([executed], device=self.device), WM_ACTIONS).float()
         return action, (latent, prev, t + 1)
 
@@ -180,86 +129,20 @@ class Dreamer(Agent):
             "is_terminal": torch.as_tensor(raw["is_terminal"], device=d).float(),
         }
 
-    def _imagine(self, start: dict[str, torch.Tensor]):
-        """Roll the prior forward with actor samples; everything detached from the model."""
-        rssm, state = self.wm.rssm, start
-        feats, actions = [rssm.feat(state)], []
-        with torch.no_grad():
-            for _ in range(self.cfg.horizon):
-                logits = self.actor(feats[-1]).float()
-                a = torch.distributions.Categorical(logits=logits).sample()
-                actions.append(a)
-                state = rssm.img_step(state, F.one_hot(a, WM_ACTIONS).float())
-                feats.append(rssm.feat(state))
-        return torch.stack(feats), torch.stack(actions)
-
-    def bc_loss(self, feat: torch.Tensor, data: dict[str, torch.Tensor]) -> torch.Tensor:
-        """NLL of the demonstrated action that follows each posterior state.
-
-        The action stored at step t + 1 is the one taken after observing step t; it is a target
-        only within one episode and when it was the demonstrator's own (not the clutch's idle).
-        """
-        target = data["action_index"][:, 1:]
-        valid = (target < N_ACTIONS) & (data["is_first"][:, 1:] == 0)
-        logits = self.actor(feat[:, :-1]).float()
-        nll = F.cross_entropy(logits.reshape(-1, N_ACTIONS), target.clamp(max=N_ACTIONS - 1)
-                              .reshape(-1), reduction="none").reshape(target.shape)
-        return (nll * valid).sum() / valid.sum().clamp(min=1)
-
     def update(self, replay: Replay, demos: Replay | None = None) -> dict[str, float]:
-        cfg = self.cfg
-        sources = {"policy": replay} if len(replay) >= cfg.length else {}
+        """One world-model, actor and critic step; returns the losses."""
+        sources = {"policy": replay} if len(replay) >= self.cfg.length else {}
         if demos is not None:
             sources["demo"] = demos
-        batches = [self._batch(source) for source in sources.values()]
-        autocast = torch.autocast("cuda", dtype=torch.bfloat16, enabled=self.device.type == "cuda")
-        with autocast:
-            losses, posts = [], []
-            metrics: dict[str, float] = {}
-            for name, data in zip(sources, batches):
-                loss, post, m = self.wm.loss(data)
-                losses.append(loss)
-                posts.append(post)
-                metrics.update({f"{name}_{key}": value for key, value in m.items()})
-        self._step(self.opt_model, sum(losses), self.wm)
-        metrics["model_loss"] = float(sum(loss.item() for loss in losses))
-
-        with autocast:
-            start = {k: torch.cat([p[k].detach().flatten(0, 1) for p in posts]) for k in posts[0]}
-            cont0 = torch.cat([(1 - d["is_terminal"]).flatten() for d in batches])
-            feats, actions = self._imagine(start)
-            with torch.no_grad():
-                reward = self.wm.reward(feats[1:]).squeeze(-1).float()
-                disc = torch.sigmoid(self.wm.discount(feats[1:]).squeeze(-1).float())
-                value = self.slow_critic(feats).squeeze(-1).float()
-                target = lambda_return(reward, value, disc, cfg.lam)
-                weight = torch.cumprod(torch.cat([cont0[None], disc[:-1]]), 0)
-            logits = self.actor(feats[:-1]).float()
-            dist = torch.distributions.Categorical(logits=logits)
-            advantage = (target - value[:-1]).detach()
-            actor_loss = -(weight * (cfg.reinforce * dist.log_prob(actions) * advantage
-                                     + cfg.entropy * dist.entropy())).mean()
-            if demos is not None and cfg.bc > 0:
-                demo_feat = self.wm.rssm.feat({k: v.detach() for k, v in posts[-1].items()})
-                bc = self.bc_loss(demo_feat, batches[-1])
-                actor_loss = actor_loss + cfg.bc * bc
-                metrics["bc_loss"] = bc.item()
-            critic_loss = 0.5 * (weight * (self.critic(feats[:-1]).squeeze(-1).float()
-                                           - target).pow(2)).mean()
-        self._step(self.opt_actor, actor_loss, self.actor)
-        self._step(self.opt_critic, critic_loss, self.critic)
-        self.updates += 1
-        if self.updates % cfg.slow_critic_every == 0:
-            self.slow_critic.load_state_dict(self.critic.state_dict())
-        metrics.update(actor_loss=actor_loss.item(), critic_loss=critic_loss.item(),
-                       entropy=dist.entropy().mean().item())
-        return metrics
-
-    def _step(self, opt: torch.optim.Optimizer, loss: torch.Tensor, module: nn.Module) -> None:
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        nn.utils.clip_grad_norm_(module.parameters(), self.cfg.grad_clip)
-        opt.step()
+        batches = {name: self._batch(source) for name, source in sources.items()}
+        posts, metrics = self.wm.train_step(batches)
+        start = {k: torch.cat([p[k].detach().flatten(0, 1) for p in posts.values()])
+                 for k in next(iter(posts.values()))}
+        cont0 = torch.cat([(1 - b["is_terminal"]).flatten() for b in batches.values()])
+        demo = (posts["demo"], batches["demo"]) if demos is not None else None
+        metrics.update(self.ac.train_step(self.wm, start, cont0, demo))
+        values = torch.stack([v.float() for v in metrics.values()]).tolist()  # one sync
+        return dict(zip(metrics, values))
 
     def train(self, make_env: EnvFactory, steps: int, callback: Callback, run_dir: Path,
               start_step: int = 0, demo_steps: int = 0) -> None:
@@ -271,65 +154,72 @@ class Dreamer(Agent):
         > 0, weights restored by the runner) keeps all of its replay but the episode that was
         running when it stopped.
         """
-        from ...demos import collect_demos
-
         cfg = self.cfg
         run_dir = Path(run_dir)
         replay = Replay(run_dir / "replay")
         demos = None
         if cfg.demos and demo_steps > 0:
+            log.info("demonstrations: collecting %d steps with the scripted demonstrator",
+                     demo_steps)
             demos = collect_demos(make_env, demo_steps, run_dir / "demos", self.obs_mode,
                                   seed=10_000 + self.seed)
-        env = make_env()
-        obs, _ = env.reset(seed=self.seed + start_step)
-        self._add(replay, obs, IDLE, 0.0, first=True)
+            log.info("demonstrations: %d steps in %d episodes", len(demos), demos.n_episodes)
+        collector = Collector(make_env(), self.obs_mode, replay)
+        episode = replay.n_episodes  # finished episodes (a resumed run lost the one running)
+        obs = collector.reset(training_seed(self.seed, episode))
         state, pretrained = None, start_step > 0  # a resumed run has pretrained already
         ret, length = 0.0, 0
         try:
             for t in range(start_step, steps):
                 action, state = self._policy(obs, state, sample=True)
-                obs, reward, terminated, truncated, info = env.step(action)
-                executed = IDLE if info.get("clutch_engaged") else action
-                done = terminated or truncated
-                self._add(replay, obs, executed, reward, last=done, terminal=terminated)
-                ret, length, scalars = ret + float(reward), length + 1, {}
-                if done:
+                obs, reward, terminated, truncated, info = collector.step(action)
+                ret, length, scalars = ret + reward, length + 1, {}
+                if terminated or truncated:
                     scalars = {"episode/return": ret, "episode/length": length,
                                "episode/success": float(bool(info.get("is_success")))}
-                    ret, length = 0.0, 0
-                    obs, _ = env.reset()
+                    ret, length, episode = 0.0, 0, episode + 1
+                    obs = collector.reset(training_seed(self.seed, episode))
                     state = None
-                    self._add(replay, obs, IDLE, 0.0, first=True)
                 if (t + 1) % cfg.train_every == 0 and len(replay) + len(demos or []) >= cfg.length:
                     n = cfg.train_updates
                     if not pretrained:
                         n, pretrained = cfg.pretrain_updates, True
-                    burst = [self.update(replay, demos) for _ in range(n)]
+                        burst = self._pretrain(replay, demos, n)
+                    else:
+                        burst = [self.update(replay, demos) for _ in range(n)]
                     for key in burst[-1]:
                         mean = np.mean([m[key] for m in burst if key in m])
                         scalars[f"train/{key}"] = float(mean)
                 callback(t + 1, scalars)
         finally:
-            env.close()
+            collector.close()
 
-    def _add(self, replay: Replay, obs, action: int, reward: float, first: bool = False,
-             last: bool = False, terminal: bool = False) -> None:
-        replay.add(make_step(obs, self.obs_mode, action, reward, first, last, terminal))
+    def _pretrain(self, replay: Replay, demos: Replay | None, n: int) -> list[dict]:
+        """The first burst (``pretrain_updates``, on the demonstrations), logged as it goes."""
+        log.info("pretraining: %d updates", n)
+        burst = []
+        for k in range(n):
+            burst.append(self.update(replay, demos))
+            if (k + 1) % max(1, n // 4) == 0 and k + 1 < n:
+                log.info("pretraining: %d/%d updates", k + 1, n)
+        log.info("training: %d updates every %d steps", self.cfg.train_updates,
+                 self.cfg.train_every)
+        return burst
 
     # ------------------------------------------------------------ persistence
 
     def save(self, directory: Path) -> None:
         super().save(directory)
+        ac = self.ac
         state = {
-            "wm": self.wm.state_dict(), "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(), "slow_critic": self.slow_critic.state_dict(),
-            "opt_model": self.opt_model.state_dict(), "opt_actor": self.opt_actor.state_dict(),
-            "opt_critic": self.opt_critic.state_dict(), "updates": self.updates, "seed": self.seed,
+            "wm": self.wm.state_dict(), "actor": ac.actor.state_dict(),
+            "critic": ac.critic.state_dict(), "slow_critic": ac.slow_critic.state_dict(),
+            "opt_model": self.wm.opt.state_dict(), "opt_actor": ac.opt_actor.state_dict(),
+            "opt_critic": ac.opt_critic.state_dict(), "updates": ac.updates, "seed": self.seed,
             "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
         }
-        tmp = Path(directory) / "model.pt.tmp"
-        torch.save(state, tmp)
-        tmp.replace(Path(directory) / "model.pt")
+        with atomic_path(Path(directory) / "model.pt") as tmp:
+            torch.save(state, tmp)
 
     def load(self, directory: Path) -> None:
         info = check_checkpoint(directory, self.name)
@@ -338,9 +228,12 @@ class Dreamer(Agent):
                              f"(preset {info.get('config', {}).get('preset')!r})")
         state = torch.load(Path(directory) / "model.pt", map_location=self.device,
                            weights_only=False)
-        for key in ("wm", "actor", "critic", "slow_critic", "opt_model", "opt_actor",
-                    "opt_critic"):
-            getattr(self, key).load_state_dict(state[key])
-        self.updates, self.seed = state["updates"], state["seed"]
+        ac = self.ac
+        modules = {"wm": self.wm, "actor": ac.actor, "critic": ac.critic,
+                   "slow_critic": ac.slow_critic, "opt_model": self.wm.opt,
+                   "opt_actor": ac.opt_actor, "opt_critic": ac.opt_critic}
+        for key, module in modules.items():
+            module.load_state_dict(state[key])
+        ac.updates, self.seed = state["updates"], state["seed"]
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])

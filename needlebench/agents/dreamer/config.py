@@ -1,10 +1,8 @@
-"""DreamerfD / DreamerV2 hyperparameters: the paper's table and two CPU-sized presets."""
+"""DreamerfD / DreamerV2 hyperparameters: the paper's table and CPU-sized presets."""
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 from dataclasses import dataclass
 
 
@@ -53,17 +51,33 @@ class DreamerConfig:
     # sampled training episodes succeeded 10/48; the final checkpoint did 9/100 sampled against
     # 16/100 greedy. Neither is settled; the setting is recorded in every results file.
     eval_sample: bool = True
+    # Implementation (the same numbers either way): one world-model pass over the policy and
+    # demonstration batches together (False: one pass per batch, the reference).
+    fused_update: bool = True
     preset: str = "paper"
+
+    def __post_init__(self) -> None:
+        positive = ("deter", "stoch", "classes", "cnn_depth", "units", "layers", "horizon",
+                    "slow_critic_every", "batch", "length", "train_every")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)!r}")
+        for name in ("train_updates", "pretrain_updates", "prefill_random", "h_clutch"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        for name in ("lr_model", "lr_critic", "lr_actor", "adam_eps"):
+            if not 0 < getattr(self, name) < 1:
+                raise ValueError(f"{name} must lie in (0, 1), got {getattr(self, name)!r}")
+        if not (0 <= self.lam <= 1 and 0 <= self.discount <= 1 and 0 <= self.kl_balance <= 1):
+            raise ValueError("lam, discount and kl_balance must lie in [0, 1]")
+        if self.obs not in ("dsa", "mixed"):
+            raise ValueError(f"obs must be 'dsa' or 'mixed', got {self.obs!r}")
 
     def replace(self, **changes) -> "DreamerConfig":
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
-
-    @property
-    def hash(self) -> str:
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
 
 
 PRESETS: dict[str, DreamerConfig] = {
@@ -75,6 +89,13 @@ PRESETS: dict[str, DreamerConfig] = {
         deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
         batch=8, length=10, train_every=50, train_updates=15, pretrain_updates=1500,
         lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, preset="small",
+    ),
+    # `needlebench run --protocol smoke` (the quick start): `small`'s networks, 50 pretraining
+    # updates instead of 1,500 and 10 per 50 steps, so the pipeline runs end to end in a minute.
+    "smoke": DreamerConfig(
+        deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
+        batch=8, length=10, train_every=50, train_updates=10, pretrain_updates=50,
+        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, preset="smoke",
     ),
     # Tests: a few milliseconds per update.
     "tiny": DreamerConfig(

@@ -1,8 +1,9 @@
-"""Networks: image encoder/decoder, MLPs, and the categorical action head."""
+"""Networks: image encoder/decoder, MLPs, and the optimiser step they share."""
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -46,8 +47,12 @@ class ConvDecoder(nn.Module):
 
     def forward(self, feat: torch.Tensor) -> torch.Tensor:
         lead = feat.shape[:-1]
-        x = self.fc(feat).reshape(-1, 32 * self.depth, 1, 1)
-        return self.net(x).permute(0, 2, 3, 1).reshape(*lead, 64, 64, -1)
+        # The first transposed convolution sees a 1 × 1 input: it is a matrix product, and
+        # computed as one (the same sums, several times faster than the convolution on a CPU).
+        first = self.net[0]
+        x = F.linear(self.fc(feat).reshape(-1, 32 * self.depth), first.weight.flatten(1).T)
+        x = x.reshape(-1, *first.weight.shape[1:]) + first.bias[:, None, None]
+        return self.net[1:](x).permute(0, 2, 3, 1).reshape(*lead, 64, 64, -1)
 
 
 class MLP(nn.Module):
@@ -64,3 +69,17 @@ class MLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
+
+
+def optimiser(params, lr: float, cfg) -> torch.optim.Optimizer:
+    """AdamW as in DreamerV2 (``cfg.adam_eps``, ``cfg.weight_decay``), multi-tensor."""
+    return torch.optim.AdamW(params, lr=lr, eps=cfg.adam_eps, weight_decay=cfg.weight_decay,
+                             foreach=True)
+
+
+def step(opt: torch.optim.Optimizer, loss: torch.Tensor, module: nn.Module, clip: float) -> None:
+    """One optimiser step with the gradient norm clipped to ``clip``."""
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    nn.utils.clip_grad_norm_(module.parameters(), clip, foreach=True)
+    opt.step()

@@ -35,11 +35,20 @@ class LayerNormGRUCell(nn.Module):
         return update * cand + (1 - update) * h
 
 
-def straight_through_sample(logits: torch.Tensor) -> torch.Tensor:
+def sample_index(probs: torch.Tensor, noise: torch.Tensor | None = None) -> torch.Tensor:
+    """Categorical samples by inverting the CDF at ``noise`` (uniform in [0, 1), shape
+    ``probs.shape[:-1]``; drawn here when None). Cheaper than ``torch.distributions``."""
+    if noise is None:
+        noise = torch.rand(probs.shape[:-1], device=probs.device)
+    below = (probs.detach().cumsum(-1) <= noise.unsqueeze(-1).to(probs.dtype)).sum(-1)
+    return below.clamp(max=probs.shape[-1] - 1)
+
+
+def straight_through_sample(logits: torch.Tensor, noise: torch.Tensor | None = None
+                            ) -> torch.Tensor:
     """One-hot sample whose gradient is that of the probabilities."""
     probs = logits.softmax(-1)
-    index = torch.distributions.Categorical(logits=logits).sample()
-    onehot = F.one_hot(index, logits.shape[-1]).to(probs.dtype)
+    onehot = F.one_hot(sample_index(probs, noise), logits.shape[-1]).to(probs.dtype)
     return onehot + probs - probs.detach()
 
 
@@ -85,39 +94,70 @@ class RSSM(nn.Module):
     def feat(state: State) -> torch.Tensor:
         return torch.cat([state["stoch"].flatten(-2), state["deter"]], -1)
 
-    def _latent(self, logits: torch.Tensor, sample: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+    def _latent(self, logits: torch.Tensor, sample: bool = True,
+                noise: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         logits = logits.reshape(*logits.shape[:-1], self.stoch, self.classes)
         if not sample:  # the mode: deterministic filtering for greedy evaluation
             return logits, F.one_hot(logits.argmax(-1), self.classes).to(logits.dtype)
-        return logits, straight_through_sample(logits)
+        return logits, straight_through_sample(logits, noise)
 
-    def img_step(self, prev: State, action: torch.Tensor, sample: bool = True) -> State:
+    def _deter(self, prev: State, action: torch.Tensor) -> torch.Tensor:
+        """h_t = f(h_{t−1}, z_{t−1}, a_{t−1})."""
+        return self.cell(self.img_in(torch.cat([prev["stoch"].flatten(-2), action], -1)),
+                         prev["deter"])
+
+    def img_step(self, prev: State, action: torch.Tensor, sample: bool = True,
+                 noise: torch.Tensor | None = None) -> State:
         """Prior: h_t = f(h_{t−1}, z_{t−1}, a_{t−1}), ẑ_t ~ p(z_t | h_t)."""
-        x = self.img_in(torch.cat([prev["stoch"].flatten(-2), action], -1))
-        deter = self.cell(x, prev["deter"])
-        logits, stoch = self._latent(self.img_out(deter), sample)
+        deter = self._deter(prev, action)
+        logits, stoch = self._latent(self.img_out(deter), sample, noise)
         return {"deter": deter, "stoch": stoch, "logits": logits}
 
-    def obs_step(self, prev: State, action: torch.Tensor, embed: torch.Tensor,
-                 is_first: torch.Tensor, sample: bool = True) -> tuple[State, State]:
-        """Posterior z_t ~ q(z_t | h_t, x_t); ``is_first`` resets state and previous action.
+    def embed_input(self, embed: torch.Tensor) -> torch.Tensor:
+        """The embedding's share of the posterior's first layer (the layer is linear in
+        ``[h, e]``, so it is computed once for a whole sequence, outside the loop)."""
+        linear = self.obs_out[0]
+        return F.linear(embed, linear.weight[:, self.deter:], linear.bias)
 
-        ``sample=False`` takes the latents' modes instead of samples.
+    def obs_step(self, prev: State, action: torch.Tensor, embed: torch.Tensor,
+                 is_first: torch.Tensor, sample: bool = True,
+                 noise: torch.Tensor | None = None, embed_in: torch.Tensor | None = None
+                 ) -> tuple[State, State]:
+        """Posterior z_t ~ q(z_t | h_t, x_t) and the prior's logits (no prior sample: nothing
+        uses it); ``is_first`` resets state and previous action.
+
+        ``sample=False`` takes the latents' modes instead of samples; ``noise`` fixes the
+        samples (see :func:`sample_index`); ``embed_in`` is :meth:`embed_input` of ``embed``.
         """
         keep = (1.0 - is_first.float()).unsqueeze(-1)
         prev = {k: v * keep.reshape(-1, *([1] * (v.dim() - 1))) for k, v in prev.items()}
-        prior = self.img_step(prev, action * keep, sample)
-        logits, stoch = self._latent(self.obs_out(torch.cat([prior["deter"], embed], -1)), sample)
-        return {"deter": prior["deter"], "stoch": stoch, "logits": logits}, prior
+        deter = self._deter(prev, action * keep)
+        prior = self.img_out(deter).reshape(*deter.shape[:-1], self.stoch, self.classes)
+        embed_in = self.embed_input(embed) if embed_in is None else embed_in
+        hidden = F.linear(deter, self.obs_out[0].weight[:, :self.deter]) + embed_in
+        logits, stoch = self._latent(self.obs_out[1:](hidden), sample, noise)
+        return {"deter": deter, "stoch": stoch, "logits": logits}, {"deter": deter,
+                                                                    "logits": prior}
+
+    def noise(self, batch: int, length: int, device=None) -> torch.Tensor:
+        """Uniform noise that fixes :meth:`observe`'s posterior samples: (batch, length, stoch)."""
+        return torch.rand(batch, length, self.stoch, device=device)
 
     def observe(self, embed: torch.Tensor, action: torch.Tensor, is_first: torch.Tensor,
-                state: State | None = None) -> tuple[State, State]:
-        """Run over (B, T) sequences; ``action[:, t]`` is the action that led to step t."""
+                state: State | None = None, noise: torch.Tensor | None = None
+                ) -> tuple[State, State]:
+        """Run over (B, T) sequences; ``action[:, t]`` is the action that led to step t.
+
+        ``noise`` (from :meth:`noise`; drawn here when None) fixes the latent samples.
+        """
         b, t = embed.shape[:2]
         state = state or self.initial(b, embed.device)
+        noise = self.noise(b, t, embed.device) if noise is None else noise
+        embed_in = self.embed_input(embed)
         posts, priors = [], []
         for i in range(t):
-            state, prior = self.obs_step(state, action[:, i], embed[:, i], is_first[:, i])
+            state, prior = self.obs_step(state, action[:, i], embed[:, i], is_first[:, i],
+                                         noise=noise[:, i], embed_in=embed_in[:, i])
             posts.append(state)
             priors.append(prior)
         stack = lambda seq: {k: torch.stack([s[k] for s in seq], 1) for k in seq[0]}  # noqa: E731

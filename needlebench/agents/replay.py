@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
+
 KEYS = ("image", "scalars", "action", "reward", "is_first", "is_last", "is_terminal")
 N_SCALARS = 1 + 4  # jaw closed, one-hot FSM state
 
@@ -77,9 +79,8 @@ class Replay:
             raise ValueError("an episode must start with is_first and end with is_last")
         if save and self.directory is not None:
             path = self.directory / f"ep-{len(self.episodes):06d}-{n}.npz"
-            tmp = path.with_suffix(".tmp.npz")
-            np.savez_compressed(tmp, **episode)
-            os.replace(tmp, path)
+            with atomic_path(path) as tmp:
+                np.savez_compressed(tmp, **episode)
         self.episodes.append(episode)
         self._ends = np.append(self._ends, len(self) + n)
 

@@ -1,0 +1,43 @@
+"""The env loop shared by training and demonstrations, with the Virtual Clutch's bookkeeping.
+
+A :class:`Collector` steps an environment and records every step in a :class:`Replay` with
+the action that was *executed*: idle (``IDLE`` = 9, outside the task's action space) while the
+Virtual Clutch held the agent's action back. :func:`executed_action` is the same rule for an
+agent that tracks its own previous action while acting.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+from ..tasks.needle_pick import IDLE
+from .replay import Replay, make_step
+
+
+def executed_action(action: int, step: int, h_clutch: int) -> int:
+    """What the Virtual Clutch carries out at episode step ``step`` (0-based), as recorded."""
+    return IDLE if step < h_clutch else action
+
+
+class Collector:
+    """Runs ``env`` and records its episodes in ``replay`` (``obs_mode`` picks the image)."""
+
+    def __init__(self, env: gym.Env, obs_mode: str, replay: Replay) -> None:
+        self.env, self.obs_mode, self.replay = env, obs_mode, replay
+
+    def reset(self, seed: int) -> Any:
+        obs, _ = self.env.reset(seed=seed)
+        self.replay.add(make_step(obs, self.obs_mode, IDLE, 0.0, first=True))
+        return obs
+
+    def step(self, action: int) -> tuple[Any, float, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        executed = IDLE if info.get("clutch_engaged") else action
+        self.replay.add(make_step(obs, self.obs_mode, executed, reward,
+                                  last=terminated or truncated, terminal=terminated))
+        return obs, float(reward), terminated, truncated, info
+
+    def close(self) -> None:
+        self.env.close()

@@ -1,0 +1,206 @@
+"""Submissions: checked results files in ``<dir>/submissions``, under names from their content.
+
+:func:`submit` adds one, :func:`load_submissions` reads them all back with every problem.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..atomic import write_atomic
+from .checks import MAX_BYTES, check_bytes, episodes_key
+
+SUBMISSIONS = "submissions"
+
+
+class Rejected(ValueError):
+    """A submission refused; ``problems`` holds one line per reason."""
+
+    def __init__(self, file: str, found: list[str]):
+        super().__init__(f"{file}: " + "; ".join(found))
+        self.problems = found
+
+
+def overrides_text(data: dict) -> str:
+    """``key=value; ...`` of a run's ``agent.overrides`` (sorted; "" when none)."""
+    items = sorted(data["agent"].get("overrides", {}).items())
+    return "; ".join(f"{k}={v if isinstance(v, str) else json.dumps(v)}" for k, v in items)
+
+
+@dataclass(frozen=True)
+class Record:
+    """One valid submission: its file name and parsed results."""
+
+    file: str
+    data: dict
+
+    @property
+    def group(self) -> tuple[str, str, str, str, str]:
+        """(protocol, task, agent, preset, overrides text): the runs of one table row."""
+        return run_id(self.data)[:5]
+
+    @property
+    def seed(self) -> int:
+        return self.data["seeds"]["train"]
+
+
+def variant(group: tuple[str, ...]) -> str:
+    """A row's preset and overrides as its label shows them: ``small; batch=16``."""
+    preset, overrides = group[3], group[4]
+    return f"{preset}; {overrides}" if overrides else preset
+
+
+def run_id(data: dict) -> tuple[str, str, str, str, str, int]:
+    """What identifies a run: protocol, task, agent, preset, overrides and training seed."""
+    return (data["protocol"], data["task"]["id"], data["agent"]["name"], data["agent"]["preset"],
+            overrides_text(data), data["seeds"]["train"])
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.+-]+", "_", text).strip("._")[:64] or "_"
+
+
+def canonical_name(data: dict, sha256: str) -> str:
+    """``{agent}--{protocol}--{task}--s{seed}--{sha256[:10]}.json``, sanitised."""
+    parts = (data["agent"]["name"], data["protocol"], data["task"]["id"])
+    return "--".join(map(_slug, parts)) + f"--s{data['seeds']['train']}--{sha256[:10]}.json"
+
+
+def _read(path: Path) -> bytes:
+    with path.open("rb") as f:
+        return f.read(MAX_BYTES + 1)
+
+
+class _Seen:
+    """The runs and episodes of the submissions read so far, each with its file."""
+
+    def __init__(self, records: Iterable[Record] = ()) -> None:
+        self.runs: dict[tuple, str] = {}
+        self.episodes: dict[tuple, str] = {}
+        for record in records:
+            self.add(record)
+
+    def repeats(self, data: dict) -> tuple[str | None, str | None]:
+        """(file with the same run as ``data``, file with the same episodes), or None."""
+        key = episodes_key(data)
+        return self.runs.get(run_id(data)), None if key is None else self.episodes.get(key)
+
+    def add(self, record: Record) -> None:
+        self.runs.setdefault(run_id(record.data), record.file)
+        key = episodes_key(record.data)
+        if key is not None:
+            self.episodes.setdefault(key, record.file)
+
+
+def _episodes_line(file: str) -> str:
+    return f"the same episodes as {file} (a run re-posted under another name or seed)"
+
+
+def load_submissions(dir: str | os.PathLike = "leaderboard"
+                     ) -> tuple[list[Record], list[tuple[str, str]]]:
+    """Valid submissions in ``dir/submissions`` and (file, problem) for every invalid one.
+
+    Hidden files are ignored; a second file for the same run (agent, preset, overrides,
+    protocol, task, seed) or with the same episodes is invalid, as is a file whose name is
+    not its canonical name.
+    """
+    sub = Path(dir) / SUBMISSIONS
+    if not sub.is_dir():
+        return [], [(str(sub), "no such directory")]
+    records: list[Record] = []
+    invalid: list[tuple[str, str]] = []
+    seen = _Seen()
+    for path in sorted(sub.iterdir()):
+        if path.name.startswith("."):
+            continue
+        if path.is_symlink() or not path.is_file() or path.suffix != ".json":
+            invalid.append((path.name, "not a regular .json file"))
+            continue
+        raw = _read(path)
+        data, found = check_bytes(raw)
+        if data is not None:
+            sha = hashlib.sha256(raw).hexdigest()
+            if path.name != canonical_name(data, sha):
+                found.append(f"named {path.name!r}, its canonical name is "
+                             f"{canonical_name(data, sha)!r}")
+            run, episodes = seen.repeats(data)
+            if run:
+                found.append(f"the same run as {run} (agent, preset, overrides, protocol, task, "
+                             "seed)")
+            if episodes:
+                found.append(_episodes_line(episodes))
+            if not found:
+                records.append(Record(path.name, data))
+                seen.add(records[-1])
+        invalid += [(path.name, p) for p in found]
+    return records, invalid
+
+
+def validate(dir: str | os.PathLike = "leaderboard") -> list[str]:
+    """Every problem of every submission file, one line each (empty: all valid)."""
+    return [f"{file}: {problem}" for file, problem in load_submissions(dir)[1]]
+
+
+def _check_folder(dir: Path) -> None:
+    """A one-line :class:`ValueError` when ``dir`` or ``dir/submissions`` is no folder."""
+    for folder in (dir, dir / SUBMISSIONS):
+        if folder.exists() and not folder.is_dir():
+            raise ValueError(f"{str(folder)!r} is not a directory")
+
+
+def _writable_folder(dir: Path) -> Path:
+    """``dir/submissions``, created; a one-line :class:`ValueError` when that cannot be."""
+    sub = dir / SUBMISSIONS
+    try:
+        sub.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"cannot create {str(sub)!r}: {exc.strerror or exc}") from None
+    if not os.access(sub, os.W_OK):
+        raise ValueError(f"{str(sub)!r} is not writable")
+    return sub
+
+
+def submit(file: str | os.PathLike, dir: str | os.PathLike = "leaderboard") -> Path:
+    """Check a results file and copy it, byte for byte, into ``dir/submissions``.
+
+    Raises :class:`Rejected` (and writes nothing) for an oversize, unreadable or invalid file,
+    one that repeats an existing submission's content or episodes, or a run already
+    submitted; :class:`ValueError` when ``dir`` is no writable folder.
+    """
+    file, dir = Path(file), Path(dir)
+    _check_folder(dir)
+    try:
+        raw = _read(file) if file.is_file() else None
+    except OSError as exc:
+        raise Rejected(str(file), [f"cannot read: {exc.strerror or exc}"]) from None
+    if raw is None:
+        raise Rejected(str(file), ["not a regular file"])
+    data, found = check_bytes(raw)
+    if found:
+        raise Rejected(str(file), found)
+    sha = hashlib.sha256(raw).hexdigest()
+    sub = dir / SUBMISSIONS
+    others = [p for p in sorted(sub.iterdir()) if p.is_file()] if sub.is_dir() else []
+    found = [f"the same content as {p.name}" for p in others
+             if hashlib.sha256(_read(p)).hexdigest() == sha]
+    if not found:
+        run, episodes = _Seen(load_submissions(dir)[0]).repeats(data)
+        if run:
+            found.append(f"this run (agent, preset, overrides, protocol, task, seed) is already "
+                         f"{run}; remove that file to replace it")
+        if episodes:
+            found.append(_episodes_line(episodes))
+    if found:
+        raise Rejected(str(file), found)
+    target = _writable_folder(dir) / canonical_name(data, sha)
+    try:
+        write_atomic(target, raw)
+    except OSError as exc:
+        raise ValueError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None
+    return target

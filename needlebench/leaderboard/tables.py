@@ -1,0 +1,113 @@
+"""The leaderboard's tables, as data and as Markdown and HTML (every cell escaped)."""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+from dataclasses import dataclass
+
+from ..protocols.specs import PROTOCOLS, TRANSFER_TASKS
+from . import reported
+from .cells import (
+    REFERENCE,
+    Cell,
+    estimate,
+    eval_estimate,
+    evaluation_of,
+    final,
+    groups,
+    improvement,
+    reference,
+    steps_to_half,
+    task_matrix,
+)
+from .submissions import Record, variant
+
+NEEDLE_LABELS = [t.split("-")[1] for t in TRANSFER_TASKS]
+NOISE_LABELS = ["noise 0", "noise 0.1", "noise 0.5"]
+
+
+@dataclass(frozen=True)
+class Table:
+    title: str
+    headers: list[str]
+    rows: list[tuple[list[Cell], bool]]  # (cells, is a paper-reported row: reported.py only)
+
+
+def _name_cells(group: tuple) -> list[Cell]:
+    return [Cell(group[2]), Cell(variant(group))]
+
+
+def _paper_cells(label: str) -> list[Cell]:
+    return [Cell(f"{label} {reported.MARKER}"), Cell("—")]
+
+
+def training_table(records: list[Record]) -> Table:
+    """Per agent, preset, protocol and task: final and best success, steps to 50% success."""
+    rows = []
+    for protocol in (p for p, spec in PROTOCOLS.items() if spec.trains):
+        rows_of = groups(records, protocol)
+        for group, runs in rows_of.items():
+            task = group[1]
+            best = [max(r.data["evaluations"], key=lambda e: e["success_rate"]) for r in runs]
+            ref = reference(rows_of, protocol, task)
+            rows.append((_name_cells(group) + [
+                Cell(protocol), Cell(task), Cell(str(len(runs)), len(runs)),
+                eval_estimate([r.data["evaluations"][-1] for r in runs]).cell(),
+                eval_estimate(best).cell(), steps_to_half(runs),
+                improvement(runs, ref, final)], False))
+    for label, value_text, value in reported.TRAIN:
+        rows.append((_paper_cells(label) + [Cell("paper-train"), Cell(TRANSFER_TASKS[0]),
+                                            Cell("paper"), Cell(value_text, value)]
+                     + [Cell("—")] * 3, True))
+    return Table("Training", ["agent", "preset", "protocol", "task", "seeds", "final success",
+                              "best success", "steps to 50% (IQM curve)",
+                              f"P(final > {REFERENCE})"], rows)
+
+
+def eval_table(records: list[Record], protocol: str, title: str, labels: list[str],
+               paper: dict[str, float]) -> Table:
+    """Per agent and preset: success on each of an evaluation protocol's tasks, and overall."""
+    tasks = PROTOCOLS[protocol].eval_tasks
+    rows_of = groups(records, protocol)
+    rows = []
+    for group, runs in rows_of.items():
+        cells = [eval_estimate([evaluation_of(r, t) for r in runs]).cell() for t in tasks]
+        ref = reference(rows_of, protocol, group[1])
+        rows.append((_name_cells(group) + [Cell(group[1]), Cell(str(len(runs)), len(runs))]
+                     + cells + [estimate(task_matrix(runs, tasks)).cell(), improvement(
+                         runs, ref, lambda rs: task_matrix(rs, tasks))], False))
+    rows.append((_paper_cells("DreamerfD") + [Cell(TRANSFER_TASKS[0]), Cell("paper")]
+                 + [Cell(f"{paper[t]:.2f}", paper[t]) if t in paper else Cell("—")
+                    for t in tasks] + [Cell("—")] * 2, True))
+    return Table(title, ["agent", "preset", "trained on", "seeds", *labels,
+                         "IQM over all", f"P(> {REFERENCE})"], rows)
+
+
+def md_escape(text: str) -> str:
+    """Escape text (every cell: submissions' strings among it) for a Markdown table cell.
+
+    Whitespace becomes spaces, ``&`` an entity (no ``&#x202E;`` can take effect), and
+    Markdown's punctuation is backslash-escaped.
+    """
+    text = re.sub(r"\s", " ", text).replace("\\", "\\\\").replace("&", "&amp;")
+    return re.sub(r"([|<>`*_\[\]])", r"\\\1", text)
+
+
+def markdown(table: Table) -> str:
+    lines = [f"| {' | '.join(table.headers)} |", "|" + "---|" * len(table.headers)]
+    lines += [f"| {' | '.join(md_escape(c.text) for c in cells)} |" for cells, _ in table.rows]
+    return "\n".join(lines)
+
+
+def html_table(table: Table) -> str:
+    def cell(c: Cell) -> str:
+        sort = "" if c.sort is None else f' data-sort="{json.dumps(float(c.sort))}"'
+        return f"<td{sort}>{html.escape(c.text)}</td>"
+
+    head = "".join(f'<th title="click to sort">{html.escape(h)}</th>' for h in table.headers)
+    body = "\n".join(f'<tr{" class=paper" if paper else ""}>{"".join(map(cell, cells))}</tr>'
+                     for cells, paper in table.rows)
+    return (f'<table class="sortable">\n<thead><tr>{head}</tr></thead>\n<tbody>\n{body}\n'
+            "</tbody>\n</table>")

@@ -1,0 +1,217 @@
+"""Runs: locks, faithful resume, run records, --set overrides, the smoke protocol's size."""
+
+import json
+
+import pytest
+
+from needlebench.agents.base import Agent, agent_specs, make_agent, training_seed
+from needlebench.agents.dreamer.config import PRESETS as DREAMER_PRESETS
+from needlebench.agents.ppo import PPOAgent
+from needlebench.agents.random import RandomAgent
+from needlebench.cli import main
+from needlebench.protocols import results, runner
+from needlebench.protocols.runner import evaluate_checkpoint, train
+from needlebench.protocols.specs import PROTOCOLS, Protocol
+
+TINY = Protocol("test-runs", "test-sized", train_steps=60, eval_every=20, eval_episodes=2)
+TASK = "NeedlePick-Standard-v0"
+
+
+@pytest.fixture(autouse=True)
+def tiny_protocol(monkeypatch):
+    monkeypatch.setitem(PROTOCOLS, TINY.id, TINY)
+
+
+def _evaluations(path):
+    return json.loads(path.read_text())["evaluations"]
+
+
+def test_a_second_run_into_a_locked_directory_is_refused(tmp_path):
+    run_dir = tmp_path / f"random-{TASK}-{TINY.id}-s0"
+    run_dir.mkdir()
+    with runner._locked(run_dir):  # another run holds it (flock conflicts across open files)
+        with pytest.raises(ValueError, match=r"in use by process \d+"):
+            train("random", TASK, TINY, 0, tmp_path, progress=False)
+    assert not list(tmp_path.glob("*.json"))  # nothing written by the refused run
+    train("random", TASK, TINY, 0, tmp_path, progress=False)  # released: runs
+
+
+def test_cli_refuses_a_locked_run_with_one_line(tmp_path, capsys):
+    run_dir = tmp_path / f"random-{TASK}-smoke-s0"
+    run_dir.mkdir()
+    with runner._locked(run_dir):
+        code = main(["run", "--agent", "random", "--protocol", "smoke", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and "in use by process" in err[-1] and "Traceback" not in "".join(err)
+
+
+@pytest.mark.parametrize("agent", ["random", "scripted"])
+def test_a_run_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, monkeypatch, agent):
+    whole = _evaluations(train(agent, TASK, TINY, 0, tmp_path / "whole", progress=False))
+    cls = type(make_agent(agent))
+    plain = cls.train
+
+    def killed(self, make_env, steps, callback, run_dir, start_step=0, demo_steps=0):
+        def cb(step, scalars=None):
+            if step == 41:  # just after the mark at 40 was checkpointed
+                raise KeyboardInterrupt
+            return callback(step, scalars)
+        return plain(self, make_env, steps, cb, run_dir, start_step, demo_steps)
+
+    monkeypatch.setattr(cls, "train", killed)
+    with pytest.raises(SystemExit, match="checkpoint at step 40"):
+        train(agent, TASK, TINY, 0, tmp_path / "split", progress=False)
+    monkeypatch.setattr(cls, "train", plain)
+    resumed = _evaluations(train(agent, TASK, TINY, 0, tmp_path / "split", progress=False))
+    assert resumed == whole
+    assert [ep["seed"] for e in whole for ep in e["episodes"]] == TINY.eval_seeds(0) * 3
+
+
+def test_random_agent_checkpoints_its_random_state(tmp_path):
+    a = RandomAgent(seed=5)
+    [a.act(None) for _ in range(7)]
+    a.save(tmp_path)
+    b = RandomAgent(seed=5)
+    b.load(tmp_path)
+    assert [a.act(None) for _ in range(20)] == [b.act(None) for _ in range(20)]
+
+
+def test_training_seeds_are_pure_and_never_evaluation_seeds():
+    seeds = [training_seed(s, k) for s in range(3) for k in range(50)]
+    assert seeds == [training_seed(s, k) for s in range(3) for k in range(50)]
+    assert len(set(seeds)) == len(seeds) and min(seeds) >= 2**32
+
+
+def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path, monkeypatch):
+    import needlebench.agents.dreamer.agent as dreamer
+
+    spec = Protocol("test-dreamer-resume", "test", train_steps=240, eval_every=120,
+                    eval_episodes=1, demo_steps=30)
+    monkeypatch.setitem(PROTOCOLS, spec.id, spec)
+    calls = []
+    monkeypatch.setattr(dreamer, "training_seed", lambda s, k: calls.append(k) or 2**32 + k)
+    plain = dreamer.Dreamer.train
+
+    def killed(self, make_env, steps, callback, *args, **kwargs):
+        def cb(step, scalars=None):
+            if step == 130:
+                raise KeyboardInterrupt
+            return callback(step, scalars)
+        return plain(self, make_env, steps, cb, *args, **kwargs)
+
+    monkeypatch.setattr(dreamer.Dreamer, "train", killed)
+    with pytest.raises(SystemExit):
+        train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny", progress=False)
+    finished = len(list(tmp_path.glob("*/replay/ep-*.npz")))
+    assert calls == list(range(finished + 1))  # one seed per episode, in order
+    calls.clear()
+    monkeypatch.setattr(dreamer.Dreamer, "train", plain)
+    train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny", progress=False)
+    assert calls[0] == finished  # not seed + start_step: the next episode of this run
+
+
+def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
+    quick = Protocol("paper-robustness", "test", 0, 0, 1,
+                     eval_tasks=("NeedlePick-Standard-v0",))
+    train("ppo-state", TASK, TINY, 2, tmp_path, preset="tiny", progress=False,
+          overrides={"n_epochs": "2"})
+    ckpt = next(tmp_path.glob("ppo-state-*/checkpoint"))
+    record = json.loads((ckpt / "run.json").read_text())
+    assert {k: record[k] for k in ("agent", "preset", "seed", "task", "protocol", "step")} == {
+        "agent": "ppo-state", "preset": "tiny", "seed": 2, "task": TASK, "protocol": TINY.id,
+        "step": 60}
+    assert record["overrides"] == {"n_epochs": 2} and record["config"]["n_epochs"] == 2
+    agent = Agent.from_checkpoint(ckpt)
+    assert isinstance(agent, PPOAgent) and agent.preset == "tiny" and agent.params["n_epochs"] == 2
+    PROTOCOLS["paper-robustness"], saved = quick, PROTOCOLS["paper-robustness"]
+    try:
+        data = json.loads(evaluate_checkpoint(ckpt, "paper-robustness", tmp_path).read_text())
+    finally:
+        PROTOCOLS["paper-robustness"] = saved
+    assert data["agent"]["preset"] == "tiny"  # was re-labelled `default` before run records
+    assert data["seeds"]["train"] == 2 and data["agent"]["overrides"] == {"n_epochs": 2}
+    (ckpt / "run.json").unlink()
+    with pytest.raises(ValueError, match="has no run.json"):
+        Agent.from_checkpoint(ckpt)
+
+
+def test_overrides_are_typed_recorded_and_get_their_own_run(tmp_path):
+    path = train("dreamerfd", TASK, TINY, 0, tmp_path, preset="tiny", progress=False,
+                 overrides={"batch": "3", "eval_sample": "false", "lr_actor": "5e-4"})
+    data = json.loads(path.read_text())
+    assert data["agent"]["overrides"] == {"batch": 3, "eval_sample": False, "lr_actor": 5e-4}
+    assert data["agent"]["config"]["batch"] == 3 and results.problems(data) == []
+    plain = train("dreamerfd", TASK, TINY, 0, tmp_path, preset="tiny", progress=False)
+    assert plain != path and json.loads(plain.read_text())["agent"]["overrides"] == {}
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"batchx": "3"}, "no hyperparameter 'batchx'; valid: adam_eps, batch"),
+    ({"batch": "three"}, "batch='three' is not a int"),
+    ({"batch": "0"}, "batch must be at least 1"),
+    ({"eval_sample": "maybe"}, "is not a bool"),
+    ({"obs": "rgb"}, "obs must be 'dsa' or 'mixed'"),
+])
+def test_bad_overrides_are_refused(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        make_agent("dreamerfd", preset="tiny", overrides=overrides)
+
+
+def test_every_agent_refuses_unknown_presets_and_hyperparameters():
+    for name, spec in agent_specs().items():
+        with pytest.raises(ValueError, match="'nonsense'"):
+            make_agent(name, preset="nonsense")
+        with pytest.raises(ValueError, match="nope"):
+            make_agent(name, preset=spec.presets[-1] if spec.presets else None,
+                       overrides={"nope": "1"})
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "--device", "nope", "--agent", "random"], "unknown torch device 'nope'"),
+    (["run", "--device", "cuda", "--agent", "random"], "CUDA is not available"),
+    (["demos", "--out", "FILE"], "is a file"),
+    (["demos", "--seed", "-1"], "--seed: must be at least 0, got -1"),
+    (["render", "--seed", "-1"], "--seed: must be at least 0, got -1"),
+    (["render", "--out", "FILE/x.png"], "is not a directory"),
+    (["demos", "--steps", "-5"], "--steps: must be at least 1, got -5"),
+    (["run", "--agent", "random", "--preset", "nonsense"], "invalid choice: 'nonsense'"),
+    (["run", "--agent", "random", "--preset", "small"], "agent 'random' has no presets"),
+    (["run", "--agent", "random", "--out", ""], "--out: empty path"),
+    (["run", "--agent", "random", "--out", "FILE"], "is a file"),
+    (["run", "--agent", "random", "--seed", "9" * 300], "--seed: must be below 2**31"),
+    (["run", "--agent", "dreamerfd", "--set", "batch"], "--set expects key=value"),
+    (["eval", "--checkpoint", "FILE"], "has no run.json"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, args, message):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "FILE").write_text("x")
+    with pytest.raises(SystemExit) as exit_:
+        raise SystemExit(main(args))
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2, err
+    assert len(err.strip().splitlines()) == 1 and message in err and "Traceback" not in err
+
+
+def test_smoke_is_small_for_every_agent_that_has_its_preset():
+    smoke = PROTOCOLS["smoke"]
+    assert (smoke.train_steps, smoke.demo_steps) == (400, 300)
+    assert smoke.eval_episodes * len(smoke.eval_steps()) <= 6
+    cfg = DREAMER_PRESETS[smoke.preset]
+    updates = cfg.pretrain_updates + smoke.train_steps // cfg.train_every * cfg.train_updates
+    assert updates <= 150 and cfg.batch * cfg.length <= 80  # ~30 s of `small`-sized updates
+    assert {n for n, s in agent_specs().items() if smoke.preset in s.presets} >= {"dreamerfd"}
+
+
+def test_a_run_prints_its_phases_without_a_terminal(tmp_path, capsys, monkeypatch):
+    spec = Protocol("test-phases", "test", train_steps=40, eval_every=20, eval_episodes=1,
+                    demo_steps=20)
+    monkeypatch.setitem(PROTOCOLS, spec.id, spec)
+    train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny")
+    err = capsys.readouterr().err
+    for phase in ("demonstrations: collecting 20 steps", "pretraining: 2 updates",
+                  "training: 1 updates every 10 steps", "step 20: evaluation success",
+                  "step 40: evaluation success"):
+        assert phase in err, err
