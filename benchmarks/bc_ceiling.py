@@ -20,8 +20,8 @@ import torch
 import torch.nn.functional as F
 
 import needlebench  # noqa: F401
-from needlebench.agents.dreamer.nets import MLP, ConvEncoder, scale_image
 from needlebench.agents.demos import collect_demos
+from needlebench.agents.dreamer.nets import MLP, ConvEncoder, scale_image
 from needlebench.tasks.needle_pick import N_ACTIONS
 from needlebench.tasks.wrappers import VirtualClutch
 

@@ -41,7 +41,8 @@ def main() -> None:
             points, tangents = scene.needle_world()
             needle = scene.needle
 
-            def act(tip: np.ndarray) -> int:
+            def act(tip: np.ndarray, scene=scene, points=points, tangents=tangents,
+                    needle=needle) -> int:
                 return plan(tip, scene.yaw, scene.jaw_closed, scene.grasped, points, tangents,
                             needle.arc_length, needle.wire_radius)
 

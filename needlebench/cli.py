@@ -61,10 +61,18 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _threads(args: argparse.Namespace) -> None:
+    if args.threads is not None:
+        import torch
+
+        torch.set_num_threads(args.threads)
+
+
 def _run(args: argparse.Namespace) -> int:
     from .agents.base import parse_set
     from .protocols.runner import train
 
+    _threads(args)
     path = train(args.agent, args.task, args.protocol, args.seed, args.out, preset=args.preset,
                  device=args.device, overrides=parse_set(args.set))
     return _report(path)
@@ -80,9 +88,10 @@ def _report(path: Path) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from .protocols.runner import evaluate_checkpoint
     from .protocols.results import load
+    from .protocols.runner import evaluate_checkpoint
 
+    _threads(args)
     path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device,
                                seed=args.seed)
     data = load(path)
@@ -168,6 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="change one hyperparameter of the preset (repeatable), e.g. --set "
                         "batch=16; unknown keys are refused with the valid ones")
     r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
+    r.add_argument("--threads", type=_count(1), default=None,
+                   help="torch CPU threads (default: torch's own, one per core)")
     r.set_defaults(func=_run)
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness)")
@@ -177,6 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", type=_path, default="runs")
     e.add_argument("--seed", type=_count(0), default=None, help="default: the training seed")
     e.add_argument("--device", default=None)
+    e.add_argument("--threads", type=_count(1), default=None,
+                   help="torch CPU threads (default: torch's own, one per core)")
     e.set_defaults(func=_eval)
 
     d = sub.add_parser("demos", help="record scripted demonstrations (lossless .npz episodes)")

@@ -7,15 +7,18 @@ import pytest
 import torch
 
 from needlebench.agents.base import make_agent
+from needlebench.agents.demos import collect_demos
 from needlebench.agents.dreamer.agent import Dreamer
 from needlebench.agents.dreamer.behavior import bc_loss, lambda_return
 from needlebench.agents.dreamer.config import PRESETS
 from needlebench.agents.dreamer.nets import scale_image
-from needlebench.agents.replay import Replay, make_step
 from needlebench.agents.dreamer.rssm import (
-    LayerNormGRUCell, categorical_kl, kl_balance, straight_through_sample,
+    LayerNormGRUCell,
+    categorical_kl,
+    kl_balance,
+    straight_through_sample,
 )
-from needlebench.agents.demos import collect_demos
+from needlebench.agents.replay import Replay, make_step
 from needlebench.tasks.needle_pick import IDLE
 from needlebench.tasks.wrappers import VirtualClutch
 

@@ -1,6 +1,5 @@
 import gymnasium as gym
 import numpy as np
-import pybullet as p
 import pytest
 
 from needlebench.agents.scripted import ScriptedAgent
@@ -213,7 +212,7 @@ def test_clutch_replaces_the_first_actions_with_idle():
     assert info["clutch_engaged"]
     scene = env.unwrapped.scene
     start = scene.tip.copy()
-    for t in range(6):
+    for _ in range(6):
         _, r, _, _, info = env.step(Z_PLUS)  # would move 2 mm
         assert info["clutch_engaged"] and r == -0.001
         np.testing.assert_allclose(scene.tip, start)

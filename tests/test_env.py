@@ -5,18 +5,25 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import run_episode
 
 import needlebench
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.tasks import fsm
 from needlebench.tasks.camera import GRIPPER, NEEDLE, PLANE
 from needlebench.tasks.needle_pick import (
-    ACTION_NAMES, STATE_FIELDS, TOGGLE, WORKSPACE_MM, X_MINUS, X_PLUS, YAW_MINUS, Z_MINUS,
-    Z_PLUS, NeedlePickEnv,
+    ACTION_NAMES,
+    STATE_FIELDS,
+    TOGGLE,
+    WORKSPACE_MM,
+    X_MINUS,
+    X_PLUS,
+    YAW_MINUS,
+    Z_MINUS,
+    Z_PLUS,
+    NeedlePickEnv,
 )
 from needlebench.tasks.registry import TASKS
-
-from conftest import run_episode
 
 
 def test_registration_styles():

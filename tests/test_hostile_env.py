@@ -7,6 +7,7 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import run_episode
 from gymnasium.error import ResetNeeded
 
 from needlebench.agents.scripted import ScriptedAgent
@@ -14,8 +15,6 @@ from needlebench.tasks import fsm
 from needlebench.tasks.needle_pick import TOGGLE, YAW_MINUS, Z_PLUS, NeedlePickEnv
 from needlebench.tasks.needles import MESH_LIMITS, make_needle, named_needle, tube_mesh
 from needlebench.tasks.wrappers import DSAObservation, VirtualClutch
-
-from conftest import run_episode
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

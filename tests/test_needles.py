@@ -2,7 +2,12 @@ import numpy as np
 import pytest
 
 from needlebench.tasks.needles import (
-    NAMED, RANDOM_RANGES, make_needle, named_needle, sample_needle, tube_mesh,
+    NAMED,
+    RANDOM_RANGES,
+    make_needle,
+    named_needle,
+    sample_needle,
+    tube_mesh,
 )
 
 

@@ -1,10 +1,9 @@
 import numpy as np
 import pytest
+from conftest import run_episode
 
 from needlebench.agents.scripted import ScriptedAgent, plan
 from needlebench.tasks.needle_pick import TOGGLE, Y_MINUS, YAW_MINUS, YAW_PLUS, Z_MINUS, Z_PLUS
-
-from conftest import run_episode
 
 
 @pytest.mark.parametrize("task, floor", [

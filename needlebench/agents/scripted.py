@@ -20,8 +20,18 @@ from __future__ import annotations
 import numpy as np
 
 from ..tasks.needle_pick import (
-    STEP_MM, STEP_YAW, TOGGLE, WORKSPACE_MM, X_MINUS, X_PLUS, Y_MINUS, Y_PLUS, YAW_MINUS,
-    YAW_PLUS, Z_MINUS, Z_PLUS,
+    STEP_MM,
+    STEP_YAW,
+    TOGGLE,
+    WORKSPACE_MM,
+    X_MINUS,
+    X_PLUS,
+    Y_MINUS,
+    Y_PLUS,
+    YAW_MINUS,
+    YAW_PLUS,
+    Z_MINUS,
+    Z_PLUS,
 )
 from ..tasks.scene import JAW_LENGTH_MM, JAW_OPEN_RAD
 from .base import Agent

@@ -21,7 +21,6 @@ from typing import Any
 from .. import atomic
 from .specs import PROTOCOLS
 
-
 SCHEMA_VERSION = 1
 SCHEMA_PATH = Path(__file__).with_name("results.schema.json")
 _TOL = 1e-9

@@ -211,12 +211,12 @@ def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, pol
 
 def submit_new(result: SweepResult, dir: str | os.PathLike = "leaderboard") -> None:
     """Submit every file this sweep wrote (not the skipped ones) to the leaderboard in ``dir``."""
-    from ..leaderboard.submissions import Rejected, submit
+    from ..leaderboard.submissions import submit
 
     for st in result.of("done"):
         try:
             result.submitted.append(submit(st.file, dir))
-        except Rejected as exc:
+        except ValueError as exc:  # Rejected, or a leaderboard folder that cannot be written
             result.rejected.append(str(exc))
 
 

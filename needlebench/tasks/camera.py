@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ._pybullet import p
 
+from ._pybullet import p
 from .scene import SIM_PER_MM, Scene
 
 TARGET_MM = (0.0, 0.0, 5.0)

@@ -18,8 +18,8 @@ plane, so closing on the plane or on air grasps nothing.
 from __future__ import annotations
 
 import numpy as np
-from ._pybullet import p
 
+from ._pybullet import p
 from .needles import Needle
 
 SIM_PER_MM = 0.1  # simulator units per millimetre

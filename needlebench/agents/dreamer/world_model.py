@@ -14,9 +14,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..replay import N_SCALARS
 from .config import DreamerConfig
 from .nets import MLP, ConvDecoder, ConvEncoder, optimiser, step
-from ..replay import N_SCALARS
 from .rssm import RSSM, State, kl_balance
 
 Batch = dict[str, torch.Tensor]
