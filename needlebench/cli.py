@@ -69,6 +69,8 @@ def _threads(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    print(f"needlebench: {args.agent} on {args.task}, {args.protocol}, seed {args.seed}: "
+          "starting", file=sys.stderr, flush=True)  # before torch's import, a few seconds
     from .agents.base import parse_set
     from .protocols.runner import train
 

@@ -9,11 +9,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .pages import Stale, build
-from .submissions import Rejected, submit, validate
+# The page and statistics modules (matplotlib, scipy) are imported by the commands that use
+# them, so that building the console script's parser stays fast.
 
 
 def _submit(args: argparse.Namespace) -> int:
+    from .submissions import Rejected, submit
+
     try:
         print(submit(args.file, args.dir))
     except Rejected as exc:
@@ -24,6 +26,9 @@ def _submit(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
+    from .pages import Stale, build
+    from .submissions import validate
+
     problems = validate(args.dir)
     for line in problems:
         print(line, file=sys.stderr)
@@ -41,6 +46,8 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
+    from .submissions import validate
+
     problems = validate(args.dir)
     for line in problems:
         print(line)
