@@ -242,3 +242,12 @@ def test_clutch_opens_a_closed_jaw_and_can_be_disabled():
     with pytest.raises(ValueError, match="invalid action"):
         env.reset(seed=0)
         env.step(42)
+
+
+def test_scalar_rows_read_back_what_was_written():
+    from needlebench.tasks.dsa import _finish, read_scalars
+
+    blank = np.zeros((dsa.OUT, dsa.OUT), np.uint8)
+    for jaw in (False, True):
+        for state in range(dsa.N_FSM_STATES):
+            assert read_scalars(_finish(blank, blank, blank, None, jaw, state)) == (jaw, state)

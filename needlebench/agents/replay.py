@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
+from ..tasks import dsa
 
 KEYS = ("image", "scalars", "action", "reward", "is_first", "is_last", "is_terminal")
 N_SCALARS = 1 + 4  # jaw closed, one-hot FSM state
@@ -28,7 +29,7 @@ def observation_arrays(obs, mode: str) -> tuple[np.ndarray, np.ndarray]:
         image, jaw, state = obs["image"], int(obs["gripper_state"]), int(obs["fsm_state"])
     else:  # the DSA image carries the scalars in its reserved rows
         image = obs
-        jaw, state = int(obs[0, 0, 0] > 127), int(round(obs[1, 0, 0] / 85))
+        jaw, state = dsa.read_scalars(obs)
     scalars = np.zeros(N_SCALARS, np.float32)
     scalars[0], scalars[1 + state] = jaw, 1.0
     return np.asarray(image, np.uint8), scalars

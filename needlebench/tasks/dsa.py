@@ -104,6 +104,11 @@ def _finish(full: np.ndarray, needle_zoom: np.ndarray, gripper_zoom: np.ndarray,
     return out
 
 
+def read_scalars(image: np.ndarray) -> tuple[bool, int]:
+    """(jaw closed, FSM state) back from a DSA image's scalar rows (see :func:`_finish`)."""
+    return bool(image[0, 0, 0] > 127), round(int(image[1, 0, 0]) * (N_FSM_STATES - 1) / 255)
+
+
 def dsa_exact(rgb: np.ndarray, depth: np.ndarray, segmentation: np.ndarray | None,
               jaw_closed: bool, fsm_state: int, margin: float = ZOOM_MARGIN,
               mask_source: str = "color") -> np.ndarray:
