@@ -6,6 +6,7 @@ Bad arguments end with one clear line on stderr and a non-zero exit, before any 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -69,8 +70,9 @@ def _threads(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    print(f"needlebench: {args.agent} on {args.task}, {args.protocol}, seed {args.seed}: "
-          "starting", file=sys.stderr, flush=True)  # before torch's import, a few seconds
+    if sys.stderr.isatty():  # a transient status while torch loads (seconds); overwritten
+        sys.stderr.write("needlebench: loading\r")
+        sys.stderr.flush()
     from .agents.base import parse_set
     from .protocols.runner import train
 
@@ -94,8 +96,7 @@ def _eval(args: argparse.Namespace) -> int:
     from .protocols.runner import evaluate_checkpoint
 
     _threads(args)
-    path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device,
-                               seed=args.seed)
+    path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device)
     data = load(path)
     for e in data["evaluations"]:
         print(f"  {e['task']:34s} success {e['success_rate']:.2f} ({e['n_episodes']} episodes)")
@@ -111,6 +112,8 @@ def _demos(args: argparse.Namespace) -> int:
 
     if Path(args.out).exists() and not Path(args.out).is_dir():
         return _fail(f"demos: --out {args.out!r} is a file, not a directory")
+    if args.minari and importlib.util.find_spec("minari") is None:
+        return _fail("demos --minari needs Minari: pip install 'needlebench[minari]'")
 
     def make():
         env = gym.make(args.task, obs_mode=args.obs_mode)
@@ -188,7 +191,6 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--protocol", default="paper-transfer",
                    choices=[p.id for p in PROTOCOLS.values() if not p.trains])
     e.add_argument("--out", type=_path, default="runs")
-    e.add_argument("--seed", type=_count(0), default=None, help="default: the training seed")
     e.add_argument("--device", default=None)
     e.add_argument("--threads", type=_count(1), default=None,
                    help="torch CPU threads (default: torch's own, one per core)")

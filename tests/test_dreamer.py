@@ -215,7 +215,12 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
     with pytest.raises(SystemExit, match="checkpoint at step 120"):
         train("dreamerfd", "NeedlePick-Standard-v0", spec, 0, tmp_path, preset="tiny")
     run = next(p for p in tmp_path.iterdir() if p.is_dir())
-    before = {p.relative_to(run): p.read_bytes() for p in run.glob("*/ep-*.npz")}
+    # The checkpoint's replay (the episodes finished by step 120) and the demonstrations.
+    kept = torch.load(run / "checkpoint" / "model.pt", weights_only=False)["replay_episodes"]
+    replay_files = sorted(run.glob("replay/ep-*.npz"))
+    assert 0 < kept <= len(replay_files)
+    before = {p.relative_to(run): p.read_bytes()
+              for p in [*replay_files[:kept], *run.glob("demos/ep-*.npz")]}
     assert {p.parts[0] for p in before} == {"replay", "demos"}
 
     calls = []
@@ -232,7 +237,8 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
     # steps 130-240, starting from the 13 restored with the checkpoint's weights.
     assert calls == list(range(13, 25))
     after = {p.relative_to(run) for p in run.glob("*/ep-*.npz")}
-    assert set(before) < after  # kept and added to, not collected again
+    assert set(before) < after  # kept and added to, not collected again; the episodes after
+    # the checkpoint were dropped, so the run learnt from no more steps than it counts
     assert all((run / p).read_bytes() == b for p, b in before.items())
     if importlib.util.find_spec("tensorboard"):  # steps logged twice are purged on resume
         from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

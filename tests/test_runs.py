@@ -3,6 +3,7 @@
 import json
 
 import pytest
+import torch
 
 from needlebench.agents.base import Agent, agent_specs, make_agent, training_seed
 from needlebench.agents.dreamer.config import PRESETS as DREAMER_PRESETS
@@ -85,7 +86,7 @@ def test_training_seeds_are_pure_and_never_evaluation_seeds():
 def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path, monkeypatch):
     import needlebench.agents.dreamer.agent as dreamer
 
-    spec = Protocol("test-dreamer-resume", "test", train_steps=240, eval_every=120,
+    spec = Protocol("test-dreamer-resume", "test", train_steps=300, eval_every=150,
                     eval_episodes=1, demo_steps=30)
     monkeypatch.setitem(PROTOCOLS, spec.id, spec)
     calls = []
@@ -94,7 +95,7 @@ def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path
 
     def killed(self, make_env, steps, callback, *args, **kwargs):
         def cb(step, scalars=None):
-            if step == 130:
+            if step == 290:
                 raise KeyboardInterrupt
             return callback(step, scalars)
         return plain(self, make_env, steps, cb, *args, **kwargs)
@@ -104,10 +105,15 @@ def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path
         train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny", progress=False)
     finished = len(list(tmp_path.glob("*/replay/ep-*.npz")))
     assert calls == list(range(finished + 1))  # one seed per episode, in order
+    model = next(tmp_path.glob("*/checkpoint/model.pt"))
+    kept = torch.load(model, weights_only=False)["replay_episodes"]
+    assert 0 < kept < finished  # an episode finished between the mark at 150 and the kill
     calls.clear()
     monkeypatch.setattr(dreamer.Dreamer, "train", plain)
     train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny", progress=False)
-    assert calls[0] == finished  # not seed + start_step: the next episode of this run
+    # Not seed + start_step: the run's next episode after its checkpoint's replay; the episodes
+    # collected after the checkpoint were dropped, not learnt from.
+    assert calls[0] == kept
 
 
 def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
@@ -129,6 +135,8 @@ def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
     finally:
         PROTOCOLS["paper-robustness"] = saved
     assert data["agent"]["preset"] == "tiny"  # was re-labelled `default` before run records
+    assert next(tmp_path.glob("*-paper-robustness.json")).name.startswith(
+        f"ppo-state-{TASK}-{TINY.id}-s2-")  # the training run's name, then the protocol
     assert data["seeds"]["train"] == 2 and data["agent"]["overrides"] == {"n_epochs": 2}
     (ckpt / "run.json").unlink()
     with pytest.raises(ValueError, match="has no run.json"):
@@ -147,14 +155,38 @@ def test_overrides_are_typed_recorded_and_get_their_own_run(tmp_path):
 
 @pytest.mark.parametrize("overrides, message", [
     ({"batchx": "3"}, "no hyperparameter 'batchx'; valid: adam_eps, batch"),
-    ({"batch": "three"}, "batch='three' is not a int"),
+    ({"batch": "three"}, "batch='three' is not of type int"),
     ({"batch": "0"}, "batch must be at least 1"),
-    ({"eval_sample": "maybe"}, "is not a bool"),
+    ({"eval_sample": "maybe"}, "is not of type bool"),
+    ({"grad_clip": "-1"}, "grad_clip must be finite and non-negative"),
+    ({"bc": "nan"}, "bc must be finite"),
     ({"obs": "rgb"}, "obs must be 'dsa' or 'mixed'"),
 ])
 def test_bad_overrides_are_refused(overrides, message):
     with pytest.raises(ValueError, match=message):
         make_agent("dreamerfd", preset="tiny", overrides=overrides)
+
+
+def test_an_override_equal_to_the_preset_is_no_override():
+    agent = make_agent("dreamerfd", preset="tiny", overrides={"batch": "4", "length": "6"})
+    assert agent.overrides == {"length": 6}  # tiny's batch is 4 already
+
+
+def test_bad_checkpoints_are_one_clear_error(tmp_path):
+    train("dreamerfd", TASK, TINY, 0, tmp_path, preset="tiny", progress=False)
+    ckpt = next(tmp_path.glob("*/checkpoint"))
+    record = json.loads((ckpt / "run.json").read_text())
+    for key, value in (("agent", ["x"]), ("overrides", [1, 2]), ("seed", "abc"), ("step", "x")):
+        (ckpt / "run.json").write_text(json.dumps({**record, key: value}))
+        with pytest.raises(ValueError, match=f"{key} must be"):
+            Agent.from_checkpoint(ckpt)
+    (ckpt / "run.json").write_text(json.dumps(record))
+    (ckpt / "model.pt").write_bytes(b"not a model")
+    with pytest.raises(ValueError, match="cannot load"):
+        Agent.from_checkpoint(ckpt)
+    (ckpt / "model.pt").unlink()
+    with pytest.raises(ValueError, match="cannot load"):
+        Agent.from_checkpoint(ckpt)
 
 
 def test_every_agent_refuses_unknown_presets_and_hyperparameters():

@@ -52,7 +52,7 @@ def test_grid_file(tmp_path):
     jobs = grid.train_jobs()
     assert [j.name for j in jobs[:1] + grid.eval_jobs(jobs[0])] == [
         "dreamerfd-NeedlePick-Standard-v0-smoke-s0",
-        "dreamerfd-NeedlePick-Standard-v0-paper-transfer-s0"]
+        "dreamerfd-NeedlePick-Standard-v0-smoke-s0-paper-transfer"]
     assert jobs[0].preset == "tiny" and jobs[-1].preset is None
     path.write_text('agents = ["random"]\nseed = 1\n')
     with pytest.raises(ValueError, match=r"unknown keys \['seed'\]"):
@@ -104,7 +104,7 @@ def test_evaluations_run_on_each_finished_checkpoint(kill_dir, tmp_path):
     result = run_sweep(grid, tmp_path, poll_s=0.2, stream=io.StringIO())
     assert [(s.job.protocol, s.state) for s in result.statuses] == [
         ("smoke", "done"), ("paper-robustness", "done")]
-    data = load(tmp_path / "scripted-NeedlePick-Standard-v0-paper-robustness-s0.json")
+    data = load(tmp_path / "scripted-NeedlePick-Standard-v0-smoke-s0-paper-robustness.json")
     assert problems(data) == [] and data["agent"]["trained_steps"] == 400
     assert result.statuses[1].success == 1.0  # the demonstrator, at every noise level
     submit_new(result, tmp_path / "board")

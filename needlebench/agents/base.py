@@ -138,9 +138,19 @@ def read_run_record(directory: str | os.PathLike) -> dict:
         record = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"cannot read {str(path)!r}: {exc}") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{str(path)!r} is not a run record (a JSON object)")
     missing = {"agent", "preset", "seed", "config", "task", "protocol", "step"} - set(record)
     if missing:
         raise ValueError(f"{str(path)!r} lacks {', '.join(sorted(missing))}")
+    kinds = {"agent": str, "preset": str, "task": str, "protocol": str, "seed": int, "step": int,
+             "config": dict, "overrides": dict}
+    for key, kind in kinds.items():
+        value = record.get(key, {} if key == "overrides" else None)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ValueError(f"{str(path)!r}: {key} must be a {kind.__name__}, got {value!r}")
+    if record["seed"] < 0 or record["step"] < 0:
+        raise ValueError(f"{str(path)!r}: seed and step must be non-negative")
     return record
 
 
@@ -188,26 +198,27 @@ def _parse(agent: str, key: str, value: Any, default: Any) -> Any:
                 return text in ("true", "1", "yes")
             return kind(text)
         except ValueError:
-            raise ValueError(f"{agent}: {key}={value!r} is not a {kind.__name__}") from None
+            raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}") from None
     if kind is float and type(value) is int:
         return float(value)
     if type(value) is not kind:
-        raise ValueError(f"{agent}: {key}={value!r} is not a {kind.__name__}")
+        raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}")
     return value
 
 
 def typed_overrides(agent: str, defaults: Mapping[str, Any],
                     overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``overrides`` (values as given or as command-line text) typed like ``defaults``.
-
-    Unknown keys are refused with the list of valid ones.
+    """``overrides`` (values as given or as command-line text) typed like ``defaults``,
+    without those equal to the default. Unknown keys are refused with the list of valid ones.
     """
     out = {}
     for key, value in (overrides or {}).items():
         if key not in defaults:
             raise ValueError(f"{agent} has no hyperparameter {key!r}; valid: "
                              f"{', '.join(sorted(defaults))}")
-        out[key] = _parse(agent, key, value, defaults[key])
+        typed = _parse(agent, key, value, defaults[key])
+        if typed != defaults[key]:  # the preset's own value changes nothing
+            out[key] = typed
     return out
 
 

@@ -121,9 +121,12 @@ class PPOAgent(Agent):
         from stable_baselines3 import PPO
 
         check_checkpoint(directory, self.name)
-        self.model = PPO.load(Path(directory) / "ppo.zip", device=self.device)
-        rng = Path(directory) / "rng.pt"
-        if rng.is_file():
-            state = torch.load(rng, weights_only=False)
+        path, rng = Path(directory) / "ppo.zip", Path(directory) / "rng.pt"
+        try:
+            self.model = PPO.load(path, device=self.device)
+            state = torch.load(rng, weights_only=False) if rng.is_file() else None
+        except Exception as exc:  # missing, truncated or foreign file: one clear line
+            raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
+        if state is not None:
             torch.set_rng_state(state["torch"])
             np.random.set_state(state["numpy"])

@@ -56,6 +56,17 @@ class Replay:
                 with np.load(path) as data:
                     self._append({k: data[k] for k in KEYS}, save=False)
 
+    def truncate(self, n: int) -> None:
+        """Keep the first ``n`` episodes only, on disk too (a resumed run drops what it
+        collected after its checkpoint)."""
+        if n >= len(self.episodes):
+            return
+        if self.directory is not None:
+            for path in sorted(self.directory.glob("ep-*.npz"))[n:]:
+                path.unlink()
+        self.episodes = self.episodes[:n]
+        self._ends = self._ends[:n]
+
     def __len__(self) -> int:
         return int(self._ends[-1]) if len(self._ends) else 0
 

@@ -202,6 +202,9 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
 def _train(agent: Agent, task: str, spec: Protocol, seed: int, out: Path, run_dir: Path,
            progress: bool | None) -> Path:
     state_file = run_dir / "progress.json"
+    final, old = run_dir / "checkpoint", run_dir / ".checkpoint.old"
+    if old.exists() and not final.exists():  # killed between the two renames of a save
+        os.replace(old, final)
     evaluations, start, elapsed, saved = [], 0, 0.0, {}
     if state_file.exists():  # resume from the last checkpointed mark
         saved = json.loads(state_file.read_text())
@@ -210,6 +213,9 @@ def _train(agent: Agent, task: str, spec: Protocol, seed: int, out: Path, run_di
         start, elapsed = saved["step"], saved["wall_time_s"]
         evaluations = [e for e in saved["evaluations"] if e["step"] <= start]
         if start > 0:
+            if read_run_record(run_dir / "checkpoint")["step"] != start:
+                raise ValueError(f"{str(run_dir)!r}: its checkpoint is not of step {start}, "
+                                 "the progress file's; use a new --out")
             agent.load(run_dir / "checkpoint")
     run_env = saved.get("environment") if start else None
     run_env = run_env or results.environment()  # the code that trains, not the code at the end
@@ -239,9 +245,7 @@ def _train(agent: Agent, task: str, spec: Protocol, seed: int, out: Path, run_di
                  ev["n_episodes"])
         write(step, {"eval/success_rate": ev["success_rate"], "eval/mean_return": ev["mean_return"]})
         writer.flush()
-        checkpoint = run_dir / "checkpoint"
-        agent.save(checkpoint)
-        write_run_record(checkpoint, agent, task=task, protocol=spec.id, step=step,
+        _save_checkpoint(run_dir, agent, task=task, protocol=spec.id, step=step,
                          commit=run_env.get("git", {}).get("commit"))
         results.write_json(state_file, {"step": step, "evaluations": evaluations,
                                         "wall_time_s": time.perf_counter() - t0,
@@ -268,12 +272,27 @@ def _train(agent: Agent, task: str, spec: Protocol, seed: int, out: Path, run_di
     return results.write_json(out / f"{run_dir.name}.json", data)
 
 
+def _save_checkpoint(run_dir: Path, agent: Agent, **run: Any) -> None:
+    """The agent and its run record as one unit: written beside, then renamed into place."""
+    import shutil
+
+    final, tmp, old = (run_dir / n for n in ("checkpoint", ".checkpoint.tmp", ".checkpoint.old"))
+    shutil.rmtree(tmp, ignore_errors=True)
+    agent.save(tmp)
+    write_run_record(tmp, agent, **run)
+    if final.exists():
+        os.replace(final, old)
+    os.replace(tmp, final)
+    shutil.rmtree(old, ignore_errors=True)
+
+
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
-                        device: str | None = None, seed: int | None = None) -> Path:
+                        device: str | None = None) -> Path:
     """Evaluate a trained checkpoint under an evaluation protocol (transfer, robustness).
 
-    The agent, its config, training task and seed come from the checkpoint's ``run.json``;
-    ``seed`` (default: the training seed) picks the evaluation episodes and names the file.
+    The agent, its config, training task, protocol and seed come from the checkpoint's
+    ``run.json``; the training seed picks the evaluation episodes (the protocol's seeds for
+    it, as for every results file). The file is ``<training run>-<protocol>.json``.
     """
     spec = get_protocol(protocol)
     if spec.trains:
@@ -284,10 +303,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     record = read_run_record(checkpoint)
     out = _check_out_dir(out)
     agent = Agent.from_checkpoint(checkpoint, device=device)
-    seed = record["seed"] if seed is None else seed
-    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
-        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
-    trained, train_task = record["step"], record["task"]
+    seed, trained, train_task = record["seed"], record["step"], record["task"]
     seeds = spec.eval_seeds(seed)
     t0 = time.perf_counter()
     evaluations = []
@@ -297,7 +313,10 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
         env.close()
     data = results.build(spec.id, train_task, _agent_record(agent, trained), seed, seeds,
                          evaluations, time.perf_counter() - t0)
-    name = f"{run_dir_name(agent, train_task, spec.id, seed)}.json"
+    found = results.problems(data)
+    if found:
+        raise RuntimeError("the evaluation produced an invalid results file: " + "; ".join(found))
+    name = f"{run_dir_name(agent, train_task, record['protocol'], seed)}-{spec.id}.json"
     return results.write_json(out / name, data)
 
 

@@ -118,7 +118,7 @@ def run_sweep(grid: Grid, out: str | os.PathLike = "runs", *, address: str | Non
         for job in (run, *grid.eval_jobs(run)):
             statuses[job] = Status(job)
             data = _valid(out / f"{job.name}.json")
-            if data is not None:
+            if data is not None and (job.preset is None or data["agent"]["preset"] == job.preset):
                 statuses[job] = Status(job, "skipped", success=_success(data),
                                        file=out / f"{job.name}.json")
     width = max(len(job.name) for job in statuses)

@@ -39,7 +39,7 @@ class Job:
     @property
     def name(self) -> str:
         """The results file's stem (the runner's naming)."""
-        return f"{self.agent}-{self.task}-{self.protocol}-s{self.seed}"
+        return f"{self.run_name}-{self.evaluation}" if self.evaluation else self.run_name
 
 
 def parse_seeds(value: str | int | Iterable[int]) -> tuple[int, ...]:

@@ -32,7 +32,7 @@ def run_job(job: Job, out: str, device: str | None, threads: int, board=None) ->
                             preset=job.preset, device=device, progress=False)
     else:
         path = runner.evaluate_checkpoint(Path(out) / job.run_name / "checkpoint",
-                                          job.evaluation, out, device=device, seed=job.seed)
+                                          job.evaluation, out, device=device)
     return {"file": path.name, "text": path.read_text(), "node": node}
 
 

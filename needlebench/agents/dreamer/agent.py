@@ -47,6 +47,8 @@ class Dreamer(Agent):
         self.rng = np.random.default_rng(seed)
         self.wm = WorldModel(cfg, WM_ACTIONS).to(self.device)
         self.ac = ActorCritic(cfg, self.wm.rssm.feat_dim, N_ACTIONS, WM_ACTIONS).to(self.device)
+        self._replay: Replay | None = None  # the training replay (its size is checkpointed)
+        self._resume_episodes: int | None = None  # replay episodes of the loaded checkpoint
         self._state = None  # acting state: (latent, previous action, step)
         self._episodes = 0  # episodes acted in (seeds the evaluation samples)
 
@@ -151,12 +153,17 @@ class Dreamer(Agent):
         The callback gets the update metrics (means over each burst of updates, ``train/*``)
         and each finished training episode's return, length and success (``episode/*``).
         Finished episodes are on disk (``run_dir/replay``), so a resumed run (``start_step``
-        > 0, weights restored by the runner) keeps all of its replay but the episode that was
-        running when it stopped.
+        > 0, weights restored by the runner) keeps the replay its checkpoint had; episodes
+        finished after the checkpoint, or by an attempt that never reached one, are dropped, so
+        a run never learns from more environment steps than it counts.
         """
         cfg = self.cfg
         run_dir = Path(run_dir)
-        replay = Replay(run_dir / "replay")
+        replay = self._replay = Replay(run_dir / "replay")
+        if start_step == 0:
+            replay.truncate(0)
+        elif self._resume_episodes is not None:
+            replay.truncate(self._resume_episodes)
         demos = None
         if cfg.demos and demo_steps > 0:
             log.info("demonstrations: collecting %d steps with the scripted demonstrator",
@@ -187,7 +194,7 @@ class Dreamer(Agent):
                         burst = self._pretrain(replay, demos, n)
                     else:
                         burst = [self.update(replay, demos) for _ in range(n)]
-                    for key in burst[-1]:
+                    for key in (burst[-1] if burst else ()):
                         mean = np.mean([m[key] for m in burst if key in m])
                         scalars[f"train/{key}"] = float(mean)
                 callback(t + 1, scalars)
@@ -216,6 +223,7 @@ class Dreamer(Agent):
             "critic": ac.critic.state_dict(), "slow_critic": ac.slow_critic.state_dict(),
             "opt_model": self.wm.opt.state_dict(), "opt_actor": ac.opt_actor.state_dict(),
             "opt_critic": ac.opt_critic.state_dict(), "updates": ac.updates, "seed": self.seed,
+            "replay_episodes": self._replay.n_episodes if self._replay is not None else 0,
             "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
         }
         with atomic_path(Path(directory) / "model.pt") as tmp:
@@ -226,14 +234,18 @@ class Dreamer(Agent):
         if info.get("config") != self.cfg.to_dict():
             raise ValueError(f"checkpoint {str(directory)!r} was trained with another config "
                              f"(preset {info.get('config', {}).get('preset')!r})")
-        state = torch.load(Path(directory) / "model.pt", map_location=self.device,
-                           weights_only=False)
+        path = Path(directory) / "model.pt"
         ac = self.ac
         modules = {"wm": self.wm, "actor": ac.actor, "critic": ac.critic,
                    "slow_critic": ac.slow_critic, "opt_model": self.wm.opt,
                    "opt_actor": ac.opt_actor, "opt_critic": ac.opt_critic}
-        for key, module in modules.items():
-            module.load_state_dict(state[key])
+        try:
+            state = torch.load(path, map_location=self.device, weights_only=False)
+            for key, module in modules.items():
+                module.load_state_dict(state[key])
+        except Exception as exc:  # missing, truncated or foreign file: one clear line
+            raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
         ac.updates, self.seed = state["updates"], state["seed"]
+        self._resume_episodes = state.get("replay_episodes")
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])

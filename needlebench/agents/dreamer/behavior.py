@@ -59,7 +59,7 @@ def _log_prob_entropy(logits: torch.Tensor, index: torch.Tensor
 class ActorCritic(nn.Module):
     def __init__(self, cfg: DreamerConfig, feat: int, actions: int, wm_actions: int) -> None:
         super().__init__()
-        self.cfg, self.actions, self.wm_actions = cfg, actions, wm_actions
+        self.cfg, self.wm_actions = cfg, wm_actions
         self.actor = MLP(feat, actions, cfg.units, cfg.layers)
         self.critic = MLP(feat, 1, cfg.units, cfg.layers)
         self.slow_critic = copy.deepcopy(self.critic).requires_grad_(False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 
@@ -70,6 +71,13 @@ class DreamerConfig:
                 raise ValueError(f"{name} must lie in (0, 1), got {getattr(self, name)!r}")
         if not (0 <= self.lam <= 1 and 0 <= self.discount <= 1 and 0 <= self.kl_balance <= 1):
             raise ValueError("lam, discount and kl_balance must lie in [0, 1]")
+        for name in ("kl_scale", "free_nats", "reward_scale", "reinforce", "entropy", "bc",
+                     "weight_decay", "grad_clip"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
+        if self.grad_clip == 0:
+            raise ValueError("grad_clip must be positive, got 0")
         if self.obs not in ("dsa", "mixed"):
             raise ValueError(f"obs must be 'dsa' or 'mixed', got {self.obs!r}")
 
