@@ -54,3 +54,36 @@ def test_a_200_update_training_gives_the_same_loss_curve():
         x, y = (np.array([m[key] for m in c]) for c in curves)
         np.testing.assert_allclose(x, y, rtol=1e-3, atol=1e-5, err_msg=key)
     assert curves[0][-1]["model_loss"] < curves[0][0]["model_loss"]  # it did learn
+
+
+def test_the_rewritten_layers_compute_what_the_plain_ones_do():
+    from needlebench.agents.dreamer.nets import ConvDecoder
+    from needlebench.agents.dreamer.rssm import RSSM
+
+    torch.manual_seed(0)
+    dec = ConvDecoder(48, 4)
+    feat = torch.randn(3, 2, 48)
+    plain = dec.net(dec.fc(feat).reshape(-1, 32 * 4, 1, 1)).permute(0, 2, 3, 1)
+    torch.testing.assert_close(dec(feat), plain.reshape(3, 2, 64, 64, 3))
+    rssm = RSSM(embed=20, actions=10, deter=16, stoch=4, classes=5, units=24)
+    prev = {k: torch.randn_like(v) for k, v in rssm.initial(6).items()}
+    action, embed, first = torch.randn(6, 10), torch.randn(6, 20), torch.zeros(6)
+    post, prior = rssm.obs_step(prev, action, embed, first, sample=False)
+    deter = rssm.cell(rssm.img_in(torch.cat([prev["stoch"].flatten(-2), action], -1)),
+                      prev["deter"])
+    torch.testing.assert_close(post["deter"], deter)
+    torch.testing.assert_close(post["logits"].flatten(-2),
+                               rssm.obs_out(torch.cat([deter, embed], -1)))
+    torch.testing.assert_close(prior["logits"].flatten(-2), rssm.img_out(deter))
+
+
+def test_inverse_cdf_samples_follow_the_probabilities():
+    from needlebench.agents.dreamer.rssm import sample_index
+
+    torch.manual_seed(0)
+    probs = torch.tensor([0.1, 0.0, 0.6, 0.3]).expand(200_000, 4)
+    counts = torch.bincount(sample_index(probs), minlength=4).float() / len(probs)
+    assert counts[1] == 0  # a class of probability 0 is never drawn
+    torch.testing.assert_close(counts, probs[0], atol=5e-3, rtol=0)
+    assert sample_index(probs[:1], torch.tensor([0.0])) == 0
+    assert sample_index(probs[:1], torch.tensor([0.999999])) == 3

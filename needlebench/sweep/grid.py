@@ -42,6 +42,9 @@ class Job:
         return f"{self.run_name}-{self.evaluation}" if self.evaluation else self.run_name
 
 
+MAX_SEEDS = 10_000
+
+
 def parse_seeds(value: str | int | Iterable[int]) -> tuple[int, ...]:
     """``"0-4"``, ``"0,2,5"``, ``"0-2,7"``, an int or a list of ints; sorted, no repeats."""
     if isinstance(value, bool):
@@ -51,20 +54,29 @@ def parse_seeds(value: str | int | Iterable[int]) -> tuple[int, ...]:
     elif isinstance(value, str):
         items = []
         for part in value.replace(" ", "").split(","):
-            match = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+            match = re.fullmatch(r"(\d{1,10})(?:-(\d{1,10}))?", part)
             if not match or (match[2] and int(match[2]) < int(match[1])):
                 raise ValueError(f"bad seeds {value!r}: use e.g. 0-4, 0,2,5 or 0-2,7")
-            items += range(int(match[1]), int(match[2] or match[1]) + 1)
-    else:
+            first, last = int(match[1]), int(match[2] or match[1])
+            if last - first >= MAX_SEEDS:
+                raise ValueError(f"bad seeds {value!r}: at most {MAX_SEEDS} seeds")
+            items += range(first, last + 1)
+    elif isinstance(value, (list, tuple)):
         items = list(value)
-        if any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in items):
+        if any(isinstance(s, bool) or not isinstance(s, int) for s in items):
             raise ValueError(f"bad seeds {value!r}: non-negative integers only")
+    else:
+        raise ValueError(f"bad seeds {value!r}: a string such as 0-4, an integer or a list")
     if not items:
         raise ValueError("no seeds given")
+    if len(set(items)) > MAX_SEEDS or not all(0 <= s < 2**31 for s in items):
+        raise ValueError(f"bad seeds {value!r}: at most {MAX_SEEDS}, each in [0, 2**31)")
     return tuple(sorted(set(items)))
 
 
 def _names(value: str | Iterable[str], what: str) -> tuple[str, ...]:
+    if not isinstance(value, (str, list, tuple)):
+        raise ValueError(f"bad {what} {value!r}: a name or a list of names")
     items = value.split(",") if isinstance(value, str) else list(value)
     if not all(isinstance(s, str) for s in items) or not any(s.strip() for s in items):
         raise ValueError(f"bad {what} {value!r}: a name or a list of names")
