@@ -70,7 +70,7 @@ def _dreamer_presets() -> tuple[str, ...]:
 
 for _name in DREAMER_VARIANTS:
     register(_name, AgentSpec(_dreamer(_name), _dreamer_presets(), _dreamer_fields,
-                              family="DreamerV2"))
+                              family="DreamerV2 family"))
 
 
 def _ppo_fields(preset: str) -> dict[str, Any]:
