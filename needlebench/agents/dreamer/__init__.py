@@ -1,2 +1,3 @@
-"""DreamerV2 / DreamerfD in PyTorch: ``nets`` (networks), ``rssm``, ``replay``, ``agent``
-(losses and the training step), ``config`` (presets)."""
+"""DreamerV2 / DreamerfD in PyTorch: ``nets`` (networks, the optimiser step), ``rssm``,
+``world_model`` (``WorldModel``), ``behavior`` (``ActorCritic``), ``agent`` (``Dreamer``: both,
+the replays and the env loop), ``config`` (presets)."""
