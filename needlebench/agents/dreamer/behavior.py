@@ -16,7 +16,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .config import DreamerConfig
-from .nets import MLP, optimiser, step
+from .nets import MLP, autocast, optimiser, step
 from .rssm import State, sample_index
 from .world_model import WorldModel
 
@@ -86,9 +86,7 @@ class ActorCritic(nn.Module):
         (posteriors, batch) adds behaviour cloning. Returns detached loss tensors."""
         cfg = self.cfg
         metrics = {}
-        autocast = torch.autocast("cuda", dtype=torch.bfloat16,
-                                  enabled=cont0.device.type == "cuda")
-        with autocast:
+        with autocast(cont0.device):
             feats, actions = self.imagine(wm, start)
             with torch.no_grad():
                 reward = wm.reward(feats[1:]).squeeze(-1).float()

@@ -71,6 +71,11 @@ class MLP(nn.Module):
         return self.net(x)
 
 
+def autocast(device: torch.device) -> torch.autocast:
+    """bfloat16 mixed precision on a GPU; a no-op on the CPU."""
+    return torch.autocast("cuda", dtype=torch.bfloat16, enabled=device.type == "cuda")
+
+
 def optimiser(params, lr: float, cfg) -> torch.optim.Optimizer:
     """AdamW as in DreamerV2 (``cfg.adam_eps``, ``cfg.weight_decay``), multi-tensor."""
     return torch.optim.AdamW(params, lr=lr, eps=cfg.adam_eps, weight_decay=cfg.weight_decay,

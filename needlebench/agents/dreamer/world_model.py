@@ -16,7 +16,7 @@ from torch import nn
 
 from ..replay import N_SCALARS
 from .config import DreamerConfig
-from .nets import MLP, ConvDecoder, ConvEncoder, optimiser, step
+from .nets import MLP, ConvDecoder, ConvEncoder, autocast, optimiser, step
 from .rssm import RSSM, State, kl_balance
 
 Batch = dict[str, torch.Tensor]
@@ -95,9 +95,7 @@ class WorldModel(nn.Module):
         the loss terms (detached tensors: no synchronisation inside the update)."""
         noise = {name: self.rssm.noise(*b["reward"].shape, b["reward"].device)
                  for name, b in batches.items()}
-        autocast = torch.autocast("cuda", dtype=torch.bfloat16,
-                                  enabled=next(self.parameters()).device.type == "cuda")
-        with autocast:
+        with autocast(next(self.parameters()).device):
             metrics, posts = self.losses(batches, noise)
         loss = sum(metrics.pop(f"{name}_loss") for name in batches)
         step(self.opt, loss, self, self.cfg.grad_clip)
