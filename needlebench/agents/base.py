@@ -233,9 +233,8 @@ def parse_set(items: list[str]) -> dict[str, str]:
     return out
 
 
-def make_agent(name: str, seed: int = 0, preset: str | None = None, device: str | None = None,
-               overrides: Mapping[str, Any] | None = None) -> Agent:
-    """Build agent ``name``; unknown names, presets and hyperparameters are refused."""
+def check_agent(name: str, preset: str | None = None) -> AgentSpec:
+    """The spec of agent ``name``; an unknown name, or a preset it does not have, is refused."""
     specs = agent_specs()
     if name not in specs:
         raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(sorted(specs))}")
@@ -245,6 +244,13 @@ def make_agent(name: str, seed: int = 0, preset: str | None = None, device: str 
             raise ValueError(f"agent {name!r} has no presets, got preset {preset!r}")
         raise ValueError(f"unknown preset {preset!r} for agent {name!r}; choose one of "
                          f"{', '.join(spec.presets)}")
+    return spec
+
+
+def make_agent(name: str, seed: int = 0, preset: str | None = None, device: str | None = None,
+               overrides: Mapping[str, Any] | None = None) -> Agent:
+    """Build agent ``name``; unknown names, presets and hyperparameters are refused."""
+    spec = check_agent(name, preset)
     if overrides and spec.fields is None:
         raise ValueError(f"agent {name!r} has no hyperparameters to set, got "
                          f"{', '.join(overrides)}")

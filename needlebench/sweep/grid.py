@@ -113,7 +113,7 @@ class Grid:
     def __post_init__(self) -> None:
         import gymnasium as gym
 
-        from ..agents.base import agent_specs
+        from ..agents.base import agent_specs, check_agent
         from ..protocols.specs import get_protocol
 
         set_ = object.__setattr__  # normalise the frozen fields once
@@ -126,9 +126,7 @@ class Grid:
                 raise ValueError(f"bad {key} {getattr(self, key)!r}: one name")
         specs = agent_specs()
         for agent in self.agents:
-            if agent not in specs:
-                raise ValueError(f"unknown agent {agent!r}; choose one of "
-                                 f"{', '.join(sorted(specs))}")
+            check_agent(agent)
         for task in self.tasks:
             if task not in gym.registry:
                 raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
@@ -140,9 +138,7 @@ class Grid:
         for agent, name in self.presets.items():
             if agent not in self.agents:
                 raise ValueError(f"preset given for agent {agent!r}, which is not in the sweep")
-            if name not in specs[agent].presets:
-                raise ValueError(f"unknown preset {name!r} for agent {agent!r}; choose one of "
-                                 f"{', '.join(specs[agent].presets) or '(none)'}")
+            check_agent(agent, name)
         having = [a for a in self.agents if self.preset in specs[a].presets]
         if self.preset is not None and not having:
             has = "; ".join(f"{a} has {', '.join(specs[a].presets) or 'none'}" for a in self.agents)
