@@ -165,10 +165,20 @@ class _Lines(logging.Handler):
         self.write(f"[{time.strftime('%H:%M:%S')}] {record.getMessage()}")
 
 
-def run_dir_name(agent: Agent, task: str, protocol: str, seed: int) -> str:
-    """``<agent>-<task>-<protocol>-s<seed>``, plus the config hash when overrides are set."""
-    name = f"{agent.name}-{task}-{protocol}-s{seed}"
-    return f"{name}-{_config_hash(agent)}" if agent.overrides else name
+def run_name(agent: str, task: str, protocol: str, seed: int, config_hash: str | None = None,
+             evaluation: str | None = None) -> str:
+    """A run's directory and results-file stem: ``<agent>-<task>-<protocol>-s<seed>``, then
+    ``-<config hash>`` for a run with overrides, then ``-<evaluation protocol>`` for an
+    evaluation of its checkpoint."""
+    parts = [f"{agent}-{task}-{protocol}-s{seed}", config_hash, evaluation]
+    return "-".join(p for p in parts if p)
+
+
+def run_dir_name(agent: Agent, task: str, protocol: str, seed: int,
+                 evaluation: str | None = None) -> str:
+    """:func:`run_name` of ``agent``'s run (its config hash when it has overrides)."""
+    return run_name(agent.name, task, protocol, seed,
+                    _config_hash(agent) if agent.overrides else None, evaluation)
 
 
 def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: str | os.PathLike,
@@ -266,10 +276,16 @@ def _train(agent: Agent, task: str, spec: Protocol, seed: int, out: Path, run_di
         bar.close()
     data = results.build(spec.id, task, _agent_record(agent), seed, seeds, evaluations,
                          time.perf_counter() - t0, run_env)
+    return _write_results(out / f"{run_dir.name}.json", data)
+
+
+def _write_results(path: Path, data: dict) -> Path:
+    """Write a results file the runner built, after checking it (a failure is a bug here)."""
     found = results.problems(data)
     if found:
-        raise RuntimeError("the run produced an invalid results file: " + "; ".join(found))
-    return results.write_json(out / f"{run_dir.name}.json", data)
+        raise RuntimeError(f"the run produced an invalid results file {path.name}: "
+                           + "; ".join(found))
+    return results.write_json(path, data)
 
 
 def _save_checkpoint(run_dir: Path, agent: Agent, **run: Any) -> None:
@@ -313,11 +329,8 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
         env.close()
     data = results.build(spec.id, train_task, _agent_record(agent, trained), seed, seeds,
                          evaluations, time.perf_counter() - t0)
-    found = results.problems(data)
-    if found:
-        raise RuntimeError("the evaluation produced an invalid results file: " + "; ".join(found))
-    name = f"{run_dir_name(agent, train_task, record['protocol'], seed)}-{spec.id}.json"
-    return results.write_json(out / name, data)
+    name = run_dir_name(agent, train_task, record["protocol"], seed, spec.id)
+    return _write_results(out / f"{name}.json", data)
 
 
 def _tensorboard(run_dir: Path, start: int):

@@ -33,13 +33,19 @@ class Job:
 
     @property
     def run_name(self) -> str:
-        """The training run's directory under ``out`` (the runner's naming)."""
-        return f"{self.agent}-{self.task}-{self.train_protocol}-s{self.seed}"
+        """The training run's directory under ``out`` (the runner's naming; a sweep sets no
+        overrides)."""
+        from ..protocols.runner import run_name
+
+        return run_name(self.agent, self.task, self.train_protocol, self.seed)
 
     @property
     def name(self) -> str:
         """The results file's stem (the runner's naming)."""
-        return f"{self.run_name}-{self.evaluation}" if self.evaluation else self.run_name
+        from ..protocols.runner import run_name
+
+        return run_name(self.agent, self.task, self.train_protocol, self.seed,
+                        evaluation=self.evaluation)
 
 
 MAX_SEEDS = 10_000
