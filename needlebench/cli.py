@@ -158,6 +158,13 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _torch_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--device`` and ``--threads``, for the commands that run an agent."""
+    parser.add_argument("--device", default=None, help="torch device (default: cuda if present)")
+    parser.add_argument("--threads", type=_count(1), default=None,
+                        help="torch CPU threads (default: torch's own, one per core)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .agents.base import agent_specs
     from .protocols.specs import PROTOCOLS
@@ -181,9 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change one hyperparameter of the preset (repeatable), e.g. --set "
                         "batch=16; unknown keys are refused with the valid ones")
-    r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
-    r.add_argument("--threads", type=_count(1), default=None,
-                   help="torch CPU threads (default: torch's own, one per core)")
+    _torch_arguments(r)
     r.set_defaults(func=_run)
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness)")
@@ -191,9 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--protocol", default="paper-transfer",
                    choices=[p.id for p in PROTOCOLS.values() if not p.trains])
     e.add_argument("--out", type=_path, default="runs")
-    e.add_argument("--device", default=None)
-    e.add_argument("--threads", type=_count(1), default=None,
-                   help="torch CPU threads (default: torch's own, one per core)")
+    _torch_arguments(e)
     e.set_defaults(func=_eval)
 
     d = sub.add_parser("demos", help="record scripted demonstrations (lossless .npz episodes)")
