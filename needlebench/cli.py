@@ -183,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_count(0), default=0)
     r.add_argument("--out", type=_path, default="runs")
     r.add_argument("--preset", default=None, choices=presets,
-                   help="agent preset (default: the protocol's, else paper with CUDA, small "
+                   help="agent preset (default: the protocol's, else paper with CUDA, cpu "
                         "without; PPO: default)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change one hyperparameter of the preset (repeatable), e.g. --set "

@@ -77,10 +77,12 @@ def test_box_sits_on_the_needle_of_a_constructed_scene():
     side = max(np.ptp(u), np.ptp(v)) * 1.3
     assert box[2] - box[0] == pytest.approx(side, rel=0.15)
     # Channel 1 shows the needle filling the box; channel 2 is empty (gripper far away);
-    # channel 0 shows the gripper and the box outline (255) where the box is.
+    # channel 0 shows the gripper and the box filled with 255 (the paper's B), nothing else.
     assert (obs[..., 1] > 0).mean() > 0.05 and not obs[..., 2].any()
-    c0, r0 = int(box[0] * 64), int(box[1] * 64)
-    assert obs[r0, c0 + 2, 0] == 255 and obs[r0 + 2, c0, 0] == 255
+    c0, r0 = int(np.ceil(box[0] * 64)), int(np.ceil(box[1] * 64))
+    c1, r1 = int(box[2] * 64), int(box[3] * 64)
+    assert np.all(obs[max(r0, 2):r1, c0:c1, 0] == 255)
+    assert (obs[2:, :, 0] == 255).sum() <= (r1 - r0 + 2) * (c1 - c0 + 2)
     # Needle depth: the needle lies at ≈ 100-140 mm from the camera, uint8 over 70-170 mm.
     assert 60 < np.median(obs[..., 1][obs[..., 1] > 0]) < 190
     env.close()
@@ -130,7 +132,7 @@ def test_empty_needle_mask(renderer):
     obs, _ = env.reset(seed=0, options={"needle_pose": (90.0, 90.0, 0.0)})
     assert not obs[..., 1].any() and not obs[..., 2].any()
     assert (obs[2:, :, 0] > 0).sum() > 10  # the gripper
-    assert not (obs[2:, :, 0] == 255).any()  # no outline
+    assert not (obs[2:, :, 0] == 255).any()  # no box
     env.close()
 
 

@@ -145,9 +145,9 @@ def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
 
 def test_overrides_are_typed_recorded_and_get_their_own_run(tmp_path):
     path = train("dreamerfd", TASK, TINY, 0, tmp_path, preset="tiny", progress=False,
-                 overrides={"batch": "3", "eval_sample": "false", "lr_actor": "5e-4"})
+                 overrides={"batch": "3", "eval_sample": "true", "lr_actor": "5e-4"})
     data = json.loads(path.read_text())
-    assert data["agent"]["overrides"] == {"batch": 3, "eval_sample": False, "lr_actor": 5e-4}
+    assert data["agent"]["overrides"] == {"batch": 3, "eval_sample": True, "lr_actor": 5e-4}
     assert data["agent"]["config"]["batch"] == 3 and results.problems(data) == []
     plain = train("dreamerfd", TASK, TINY, 0, tmp_path, preset="tiny", progress=False)
     assert plain != path and json.loads(plain.read_text())["agent"]["overrides"] == {}

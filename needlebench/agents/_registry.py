@@ -37,7 +37,7 @@ DREAMER_VARIANTS = {
 def default_preset() -> str:
     import torch
 
-    return "paper" if torch.cuda.is_available() else "small"
+    return "paper" if torch.cuda.is_available() else "cpu"
 
 
 def _dreamer_fields(preset: str) -> dict[str, Any]:

@@ -112,11 +112,18 @@ def training_seed(seed: int, episode: int) -> int:
     """The reset seed of training episode ``episode`` of agent seed ``seed``.
 
     A pure function of both, so a resumed run starts its next episode from a seed of its own
-    run; at least 2**32, so never an evaluation or demonstration seed.
+    run; in [2**32, 2**33), so never an evaluation or demonstration seed.
     """
     import numpy as np
 
     return 2**32 + int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+
+
+def demo_seed(seed: int) -> int:
+    """The reset seed of the first demonstration episode of agent seed ``seed`` (episode k uses
+    ``demo_seed(seed) + k``): at least 2**33, a million apart per seed, so no two training seeds
+    share demonstrations and none is an evaluation or training seed."""
+    return 2**33 + 1_000_000 * seed
 
 
 def write_run_record(directory: str | os.PathLike, agent: Agent, **run: Any) -> Path:

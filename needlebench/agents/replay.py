@@ -3,9 +3,8 @@
 Each step stores the observation, the action that *led to* it (``action``, 9 = idle, and
 ``is_first`` steps carry no action), the reward received on arriving, and the flags
 ``is_first`` / ``is_last`` / ``is_terminal``. A timeout sets ``is_last`` without
-``is_terminal``. Episodes are concatenated into one stream and chunks are cut from it, so a chunk
-may cross into the next episode (``is_first`` resets the model there) and short successful
-episodes are never dropped. Finished episodes are also written to ``directory`` as ``.npz`` so
+``is_terminal``. Chunks are sampled as DreamerV2's: an episode uniformly, then a chunk in it
+(so short successful episodes weigh as much as long timeouts). Finished episodes are also written to ``directory`` as ``.npz`` so
 a run can resume.
 """
 
@@ -96,22 +95,31 @@ class Replay:
         self.episodes.append(episode)
         self._ends = np.append(self._ends, len(self) + n)
 
-    def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        total = len(self)
+    def sample(self, batch: int, length: int, rng: np.random.Generator,
+               also: "Replay | None" = None) -> dict[str, np.ndarray]:
+        """``batch`` chunks of ``length`` steps, as DreamerV2 samples them: an episode picked
+        uniformly (from this replay and ``also``'s episodes), then a chunk inside it, with
+        ``is_first`` set at the chunk's start (the model starts from a blank state there). An
+        episode shorter than the rest of the chunk is taken whole and the chunk goes on with
+        another one."""
+        episodes = self.episodes + (also.episodes if also is not None else [])
+        total = len(self) + (len(also) if also is not None else 0)
         if total < length:
             raise ValueError(f"replay holds {total} steps, fewer than one chunk of {length}")
-        starts = rng.integers(0, total - length + 1, size=batch)
         out = {k: [] for k in KEYS}
-        for s in starts:
+        for _ in range(batch):
             parts = {k: [] for k in KEYS}
-            pos, need = int(s), length
+            need = length
             while need:
-                e = int(np.searchsorted(self._ends, pos, side="right"))
-                begin = pos - (int(self._ends[e - 1]) if e else 0)
-                take = min(need, len(self.episodes[e]["reward"]) - begin)
+                episode = episodes[int(rng.integers(len(episodes)))]
+                n = len(episode["reward"])
+                take = min(need, n)
+                begin = int(rng.integers(n - take + 1))
                 for k in KEYS:
-                    parts[k].append(self.episodes[e][k][begin:begin + take])
-                pos, need = pos + take, need - take
+                    parts[k].append(episode[k][begin:begin + take])
+                parts["is_first"][-1] = parts["is_first"][-1].copy()
+                parts["is_first"][-1][0] = True
+                need -= take
             for k in KEYS:
                 out[k].append(np.concatenate(parts[k]))
         return {k: np.stack(v) for k, v in out.items()}

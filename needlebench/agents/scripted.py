@@ -1,16 +1,21 @@
 """The scripted demonstrator: plans a grasp from the privileged needle pose.
 
-Each step it re-plans from the simulator state, so it recovers when the needle is pushed:
+Each step it re-plans from the simulator state, so it recovers when the needle is pushed. Its
+choice depends on what the camera shows (where the needle and the gripper are), not on ties
+between equally short plans, as the authors' oracle (one grasp point fixed in the needle's
+frame, one axis at a time in a fixed order):
 
 1. grasped → lift (z+);
 2. jaw closed without a grasp → open it;
-3. otherwise pick the grasp point on the needle that needs the fewest actions: the jaws must
-   open across the wire's tangent (yaw is symmetric under 180°), the 2 mm position lattice
-   reachable from the current tip must land within :data:`MAX_OFFSET_MM` of the wire, and no
-   other part of the wire may lie under a jaw blade;
-4. at a safe height, move along the axis with the larger remaining offset (so that the action
-   follows the direction to the grasp point, which the camera sees), rotate once above it,
-   descend as far as the workspace allows, and close the jaw.
+3. the grasp point: the first point of the needle, in the order of distance from the middle of
+   its arc (ends excluded), where the jaws opened across the wire's tangent hold no other part
+   of the wire under a blade. It depends on the needle's shape alone, so it is one point fixed
+   in the needle's frame for the whole episode;
+4. the target: the point of the 2 mm lattice reachable from the tip nearest the grasp point
+   that lies within :data:`MAX_OFFSET_MM` of the wire, with no wire under a blade, inside the
+   workspace (else the next grasp point), with the yaw rounded to the 10° lattice;
+5. at a safe height, move along x until aligned, then y, then yaw (the authors' tie order);
+   then descend as far as the workspace allows and close the jaw.
 
 It emits the task's 9 discrete actions, so its episodes are valid demonstrations.
 """
@@ -47,6 +52,30 @@ def _wrap_half_turn(a: np.ndarray) -> np.ndarray:
     return (a + np.pi / 2) % np.pi - np.pi / 2
 
 
+def _blocked(points: np.ndarray, centre: np.ndarray, yaw: np.ndarray, wire_radius: float
+             ) -> np.ndarray:
+    """Whether a jaw centred at each ``centre`` (n, 2) with ``yaw`` (n,) has wire under a blade."""
+    rel = points[None, :, :2] - centre[:, None, :]
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    u = rel[..., 0] * c + rel[..., 1] * s  # the jaws' opening direction
+    v = -rel[..., 0] * s + rel[..., 1] * c
+    return np.any((np.abs(u) > _BLADE_U - 1.0 - wire_radius) & (np.abs(u) < _BLADE_U + 1.0 + wire_radius)
+                  & (np.abs(v) < 1.0 + wire_radius), axis=1)
+
+
+def grasp_order(points: np.ndarray, tangents: np.ndarray, arc: np.ndarray,
+                wire_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate grasp points (indices into ``points``), best first, and each one's jaw yaw.
+
+    The order is a property of the needle's shape (distance from the middle of the arc; points
+    whose jaw would hold other wire under a blade last), the same in any pose."""
+    keep = np.flatnonzero((arc >= _END_MARGIN * arc[-1]) & (arc <= (1 - _END_MARGIN) * arc[-1]))
+    want = np.arctan2(tangents[keep, 1], tangents[keep, 0]) + np.pi / 2
+    clear = ~_blocked(points, points[keep, :2], want, wire_radius)
+    order = np.lexsort((np.abs(arc[keep] - arc[-1] / 2), ~clear))
+    return keep[order], want[order]
+
+
 def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
          points: np.ndarray, tangents: np.ndarray, arc: np.ndarray, wire_radius: float) -> int:
     """The next action for a gripper at ``tip``/``yaw`` and a needle centreline in world mm."""
@@ -54,36 +83,32 @@ def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
         return Z_PLUS
     if jaw_closed:
         return TOGGLE
-    keep = (arc >= _END_MARGIN * arc[-1]) & (arc <= (1 - _END_MARGIN) * arc[-1])
-    cand, tan = points[keep], tangents[keep]
-    want_yaw = np.arctan2(tan[:, 1], tan[:, 0]) + np.pi / 2
-    k_yaw = np.rint(_wrap_half_turn(want_yaw - yaw) / STEP_YAW)
-    k_xy = np.rint((cand[:, :2] - tip[:2]) / STEP_MM)
-    lattice = tip[:2] + STEP_MM * k_xy
-    final_yaw = yaw + STEP_YAW * k_yaw
-
-    # Offsets of every wire point in each candidate's final jaw frame (u: opening direction).
-    rel = points[None, :, :2] - lattice[:, None, :]
-    c, s = np.cos(final_yaw)[:, None], np.sin(final_yaw)[:, None]
-    u = rel[..., 0] * c + rel[..., 1] * s
-    v = -rel[..., 0] * s + rel[..., 1] * c
-    offset = np.min(np.hypot(u, v), axis=1)
-    blocked = np.any((np.abs(u) > _BLADE_U - 1.0 - wire_radius) & (np.abs(u) < _BLADE_U + 1.0 + wire_radius)
-                     & (np.abs(v) < 1.0 + wire_radius), axis=1)
-    inside = np.all((lattice >= WORKSPACE_MM[:2, 0]) & (lattice <= WORKSPACE_MM[:2, 1]), axis=1)
-    steps = np.abs(k_yaw) + np.abs(k_xy).sum(axis=1)
-    cost = steps + 3.0 * offset + 1000.0 * ((offset > MAX_OFFSET_MM) | blocked | ~inside)
-    best = int(np.argmin(cost))
-    ky, (kx, kyy) = k_yaw[best], k_xy[best]
-
-    if ky or kx or kyy:
+    grid = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)], float)
+    target = None
+    for index, want in zip(*grasp_order(points, tangents, arc, wire_radius)):
+        k_yaw = float(np.rint(_wrap_half_turn(want - yaw) / STEP_YAW))
+        final_yaw = np.full(len(grid), yaw + STEP_YAW * k_yaw)
+        k_xy = np.rint((points[index, :2] - tip[:2]) / STEP_MM) + grid
+        lattice = tip[:2] + STEP_MM * k_xy
+        offset = np.min(np.linalg.norm(points[None, :, :2] - lattice[:, None, :], axis=-1), axis=1)
+        inside = np.all((lattice >= WORKSPACE_MM[:2, 0]) & (lattice <= WORKSPACE_MM[:2, 1]), axis=1)
+        ok = (offset <= MAX_OFFSET_MM) & inside & ~_blocked(points, lattice, final_yaw, wire_radius)
+        if ok.any():
+            near = np.linalg.norm(lattice - points[index, :2], axis=1)
+            best = int(np.argmin(np.where(ok, near, np.inf)))
+            target = (k_xy[best, 0], k_xy[best, 1], k_yaw)
+            break
+    if target is None:  # no reachable grasp (the needle outside the workspace): wait above
+        return Z_PLUS if tip[2] + STEP_MM <= WORKSPACE_MM[2, 1] else TOGGLE
+    kx, ky, k_yaw = target
+    if kx or ky or k_yaw:
         if tip[2] < SAFE_HEIGHT_MM:
             return Z_PLUS
-        if kx or kyy:  # the larger lateral offset first (x on ties)
-            if abs(kx) >= abs(kyy):
-                return X_PLUS if kx > 0 else X_MINUS
-            return Y_PLUS if kyy > 0 else Y_MINUS
-        return YAW_PLUS if ky > 0 else YAW_MINUS
+        if kx:
+            return X_PLUS if kx > 0 else X_MINUS
+        if ky:
+            return Y_PLUS if ky > 0 else Y_MINUS
+        return YAW_PLUS if k_yaw > 0 else YAW_MINUS
     if tip[2] - STEP_MM >= WORKSPACE_MM[2, 0]:
         return Z_MINUS
     return TOGGLE

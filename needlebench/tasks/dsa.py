@@ -8,19 +8,21 @@ uint8 image:
 2. the zoom box B: a square centred on the needle mask's bounding box, side
    ``max(h, w) · (1 + margin)``; it is kept square by sliding it inside the image, and shrunk to
    the image when larger;
-3. channel 0 (I_m): needle- and gripper-masked depth of the full view, resized to 64 × 64, with
-   B's outline drawn in at 255; channel 1: needle-masked depth inside B; channel 2:
-   gripper-masked depth inside B (both resized to 64 × 64);
-4. scalar rows of channel 0, written after the resize: row 0 the jaw (0 open, 255 closed),
-   row 1 the FSM state (0..3 scaled to 0..255).
+3. channel 0, the paper's I_m = f_rs(f_clip(B + ᵈI_g + ᵈI_n)): needle- and gripper-masked
+   depth of the full view, resized to 64 × 64, plus B as a filled image of 255, clipped, so
+   the box reads 255 over its whole area (the authors' code fills it the same way);
+   channel 1: needle-masked depth inside B; channel 2: gripper-masked depth inside B (both
+   resized to 64 × 64);
+4. scalar rows of channel 0, written after the resize, as the authors' code does (whole rows,
+   not broadcast over the image): row 0 the jaw (0 open, 255 closed), row 1 the FSM state
+   (0..3 scaled to 0..255).
 
 Depth is the uint8 depth of the camera (after depth noise, when the task adds any). Resizing is
 nearest-neighbour, so every pixel is a depth the camera measured, never a blend of the object
 with the zeroed background, and depth noise keeps its per-pixel statistics.
 
 **Empty needle mask** (needle occluded or out of view): there is no box; channels 1 and 2 are
-all zero, and channel 0 shows the masked gripper depth without an outline (plus the scalar
-rows).
+all zero, and channel 0 shows the masked gripper depth without a box (plus the scalar rows).
 
 Two implementations that agree (tests check mask IoU and mean difference): :func:`dsa_exact`
 segments a full frame and crops it (the paper's path); :class:`FastSpotlight` renders the full
@@ -92,13 +94,12 @@ def resize_nearest(img: np.ndarray, box: Box = (0.0, 0.0, 1.0, 1.0), out: int = 
 
 def _finish(full: np.ndarray, needle_zoom: np.ndarray, gripper_zoom: np.ndarray, box: Box | None,
             jaw_closed: bool, fsm_state: int) -> np.ndarray:
-    """Stack the channels, draw the box outline and write the scalar rows."""
+    """Stack the channels, fill the box into channel 0 and write the scalar rows."""
     out = np.stack([full, needle_zoom, gripper_zoom], axis=-1).astype(np.uint8)
-    if box is not None:
+    if box is not None:  # clip(B + depth) with B = 255 inside the box
         c0, r0 = (int(np.floor(x * OUT)) for x in box[:2])
         c1, r1 = (min(OUT - 1, int(np.ceil(x * OUT)) - 1) for x in box[2:])
-        out[r0:r1 + 1, [c0, c1], 0] = 255
-        out[[r0, r1], c0:c1 + 1, 0] = 255
+        out[r0:r1 + 1, c0:c1 + 1, 0] = 255
     out[0, :, 0] = 255 if jaw_closed else 0
     out[1, :, 0] = int(round(255 * int(fsm_state) / (N_FSM_STATES - 1)))
     return out

@@ -1,7 +1,8 @@
 """DreamerV2 and DreamerfD: the agent that owns a world model, an actor-critic and the replays.
 
-One training update (:meth:`Dreamer.update`): a policy batch and, for DreamerfD, a
-demonstration batch; one world-model step on both (:mod:`.world_model`); one actor and one
+One training update (:meth:`Dreamer.update`): a policy batch (sampled from the policy's and,
+as in the authors' code, the demonstrations' episodes: ``cfg.demos_in_replay``) and, for
+DreamerfD, a demonstration batch; one world-model step on both (:mod:`.world_model`); one actor and one
 critic step in imagination from every posterior state of both, with behaviour cloning on the
 demonstrations (:mod:`.behavior`).
 
@@ -20,7 +21,7 @@ import torch.nn.functional as F
 
 from ...atomic import atomic_path
 from ...tasks.needle_pick import N_ACTIONS
-from ..base import Agent, Callback, EnvFactory, check_checkpoint, training_seed
+from ..base import Agent, Callback, EnvFactory, check_checkpoint, demo_seed, training_seed
 from ..collector import Collector, executed_action
 from ..demos import collect_demos
 from ..replay import Replay, observation_arrays
@@ -75,8 +76,10 @@ class Dreamer(Agent):
         return img, torch.as_tensor(scalars, device=self.device)[None]
 
     @torch.no_grad()
-    def _policy(self, obs, state, sample: bool):
-        """One filtering step and an action; returns (action, new state)."""
+    def _policy(self, obs, state, sample: bool, sample_latent: bool | None = None):
+        """One filtering step and an action (sampled, else the actor's mode; latents sampled
+        per ``sample_latent``, by default as the actions); returns (action, new state)."""
+        sample_latent = sample if sample_latent is None else sample_latent
         if state is None:
             latent, prev, t = self.wm.rssm.initial(1, self.device), torch.zeros(1, WM_ACTIONS,
                                                                                 device=self.device), 0
@@ -86,7 +89,7 @@ class Dreamer(Agent):
             first = torch.zeros(1, device=self.device)
         img, scalars = self._tensor_obs(obs)
         latent, _ = self.wm.rssm.obs_step(latent, prev, self.wm.embed(img, scalars), first,
-                                          sample=sample)
+                                          sample=sample_latent)
         logits = self.actor(self.wm.rssm.feat(latent)).float()
         if sample:
             action = int(sample_index(logits.softmax(-1)))
@@ -97,13 +100,16 @@ class Dreamer(Agent):
         return action, (latent, prev, t + 1)
 
     def act(self, obs) -> int:
-        """An evaluation action: a sample of the policy as in training (``cfg.eval_sample``),
-        or the greedy mode of latents and actions.
+        """An evaluation action: the actor's mode (greedy, as the authors evaluate), or a
+        sample as in training (``cfg.eval_sample``). Latents are sampled, as in DreamerV2's
+        evaluation, unless ``cfg.eval_state_mean``.
 
         Samples come from a stream seeded by (agent seed, episode, step), so an evaluation is
         reproducible and leaves the training random state alone.
         """
-        if not self.cfg.eval_sample:
+        cfg = self.cfg
+        sample_latent = not cfg.eval_state_mean
+        if not (cfg.eval_sample or sample_latent):
             action, self._state = self._policy(obs, self._state, sample=False)
             return action
         step = 0 if self._state is None else self._state[2]
@@ -111,13 +117,13 @@ class Dreamer(Agent):
         devices = [self.device] if self.device.type == "cuda" else []
         with torch.random.fork_rng(devices=devices):
             torch.manual_seed(int(seed))
-            action, self._state = self._policy(obs, self._state, sample=True)
+            action, self._state = self._policy(obs, self._state, cfg.eval_sample, sample_latent)
         return action
 
     # ------------------------------------------------------------ learning
 
-    def _batch(self, replay: Replay) -> dict[str, torch.Tensor]:
-        raw = replay.sample(self.cfg.batch, self.cfg.length, self.rng)
+    def _batch(self, replay: Replay, also: Replay | None = None) -> dict[str, torch.Tensor]:
+        raw = replay.sample(self.cfg.batch, self.cfg.length, self.rng, also)
         d = self.device
         action = F.one_hot(torch.as_tensor(raw["action"], device=d).long(), WM_ACTIONS).float()
         first = torch.as_tensor(raw["is_first"], device=d).float()
@@ -133,10 +139,12 @@ class Dreamer(Agent):
 
     def update(self, replay: Replay, demos: Replay | None = None) -> dict[str, float]:
         """One world-model, actor and critic step; returns the losses."""
-        sources = {"policy": replay} if len(replay) >= self.cfg.length else {}
+        also = demos if self.cfg.demos_in_replay else None
+        batches = {}
+        if len(replay) + len(also or []) >= self.cfg.length:
+            batches["policy"] = self._batch(replay, also)
         if demos is not None:
-            sources["demo"] = demos
-        batches = {name: self._batch(source) for name, source in sources.items()}
+            batches["demo"] = self._batch(demos)
         posts, metrics = self.wm.train_step(batches)
         start = {k: torch.cat([p[k].detach().flatten(0, 1) for p in posts.values()])
                  for k in next(iter(posts.values()))}
@@ -169,7 +177,7 @@ class Dreamer(Agent):
             log.info("demonstrations: collecting %d steps with the scripted demonstrator",
                      demo_steps)
             demos = collect_demos(make_env, demo_steps, run_dir / "demos", self.obs_mode,
-                                  seed=10_000 + self.seed)
+                                  seed=demo_seed(self.seed))
             log.info("demonstrations: %d steps in %d episodes", len(demos), demos.n_episodes)
         collector = Collector(make_env(), self.obs_mode, replay)
         episode = replay.n_episodes  # finished episodes (a resumed run lost the one running)

@@ -45,13 +45,19 @@ class DreamerConfig:
     prefill_random: int = 0  # random-policy steps before learning (demos fill the buffer)
     # DreamerfD switches.
     demos: bool = True
+    # The policy batch is sampled from the policy's episodes and the demonstrations together,
+    # as the authors' code does (their demonstrations also sit in the training replay).
+    demos_in_replay: bool = True
     obs: str = "dsa"  # "dsa" or "mixed" (mixed: image + scalars through an MLP)
     h_clutch: int = 6
-    # Evaluation acts like training, sampling latents and actions (False: greedy modes). Measured
-    # on quick-train with `small`: over the first 6k steps greedy evaluation looped (0/30) while
-    # sampled training episodes succeeded 10/48; the final checkpoint did 9/100 sampled against
-    # 16/100 greedy. Neither is settled; the setting is recorded in every results file.
-    eval_sample: bool = True
+    # Evaluation acts greedily, as the authors' (DreamerV2's eval mode): the actor's mode, with
+    # latents still sampled unless ``eval_state_mean`` (DreamerV2's default: sampled).
+    # ``eval_sample`` samples actions as in training instead.
+    eval_sample: bool = False
+    eval_state_mean: bool = False
+    # Behaviour cloning skips the first ``bc_skip`` posterior states of each chunk, whose
+    # posterior has not settled yet (the authors' config skips 2).
+    bc_skip: int = 2
     # Implementation (the same numbers either way): one world-model pass over the policy and
     # demonstration batches together (False: one pass per batch, the reference).
     fused_update: bool = True
@@ -63,7 +69,7 @@ class DreamerConfig:
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)!r}")
-        for name in ("train_updates", "pretrain_updates", "prefill_random", "h_clutch"):
+        for name in ("train_updates", "pretrain_updates", "prefill_random", "h_clutch", "bc_skip"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
         for name in ("lr_model", "lr_critic", "lr_actor", "adam_eps"):
@@ -90,13 +96,22 @@ class DreamerConfig:
 
 PRESETS: dict[str, DreamerConfig] = {
     "paper": DreamerConfig(),
-    # A 2-core CPU: smaller networks and batches, fewer updates per env step (15 per 50), a long
-    # pretraining on the demonstrations and larger learning rates, so that a 20k-step run learns
-    # something in well under an hour. Departs from the paper on purpose.
+    # The earlier CPU preset (8-deep CNN, batches of 8, actor lr above the critic's): kept as the
+    # throughput benchmark's configuration (`benchmarks/dreamer_speed.py --compare`) and as
+    # `smoke`'s networks. Departs from the paper on purpose; `cpu` starves less.
     "small": DreamerConfig(
         deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
         batch=8, length=10, train_every=50, train_updates=15, pretrain_updates=1500,
         lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, preset="small",
+    ),
+    # The 2-core CPU default for learning runs (quick-train): not starved like `small`, a
+    # 16-deep CNN, batches of 16 × 10, the actor's learning rate below the critic's as in the
+    # paper's table, 1,000 demo-only updates then 5 per 50 steps (a 20k-step run here: about
+    # 40 min with one thread).
+    "cpu": DreamerConfig(
+        deter=128, stoch=16, classes=16, cnn_depth=16, units=128, layers=2,
+        batch=16, length=10, train_every=50, train_updates=5, pretrain_updates=1000,
+        lr_model=1e-3, lr_critic=4e-4, lr_actor=2e-4, preset="cpu",
     ),
     # `needlebench run --protocol smoke` (the quick start): `small`'s networks, 50 pretraining
     # updates instead of 1,500 and 10 per 50 steps, so the pipeline runs end to end in a minute.
