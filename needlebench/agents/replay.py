@@ -4,8 +4,8 @@ Each step stores the observation, the action that *led to* it (``action``, 9 = i
 ``is_first`` steps carry no action), the reward received on arriving, and the flags
 ``is_first`` / ``is_last`` / ``is_terminal``. A timeout sets ``is_last`` without
 ``is_terminal``. Chunks are sampled as DreamerV2's: an episode uniformly, then a chunk in it
-(so short successful episodes weigh as much as long timeouts). Finished episodes are also written to ``directory`` as ``.npz`` so
-a run can resume.
+(so short successful episodes weigh as much as long timeouts). Finished episodes are also
+written to ``directory`` as ``.npz`` so a run can resume.
 """
 
 from __future__ import annotations
