@@ -297,8 +297,28 @@ def test_missing_figures_are_said(tmp_path):
     md = (d / "README.md").read_text()
     assert "No paper-transfer submissions yet" in md and "No paper-robustness" in md
     assert "| ppo | default | quick-train |" in md and "| — | — |" in md  # no dreamerfd: —
-    assert [p.name for p in (d / "figures").iterdir()] == [
+    # paper-train has no submission: its figure shows the authors' curve alone.
+    assert sorted(p.name for p in (d / "figures").iterdir()) == [
+        "curves--paper-train--NeedlePick-Standard-v0.svg",
         "curves--quick-train--NeedlePick-Standard-v0.svg"]
+
+
+def test_the_authors_curve_is_drawn_and_tabled_as_reported(tmp_path):
+    from needlebench.leaderboard import reported
+
+    d = tmp_path / "lb"
+    subs.submit(write(tmp_path / "a.json", make_results()), d)
+    pages.build(d)
+    assert [s for s, _ in reported.CURVE] == list(range(2000, 140_001, 2000))
+    assert reported.curve_until(20_000)[-1] == (20_000, 0.25)
+    train = _sections((d / "README.md").read_text())["Training"]
+    row = next(r for r in train if "the authors' curve at 20k" in r)
+    assert "(paper, reported, not reproduced here)" in row and "| quick-train |" in row
+    assert "0.25 (reported, 20k steps)" in row and "0.30 (at 10k)" in row and "50k" in row
+    label = "<!-- DreamerfD, the authors' curve, 1 seed (paper, reported, not reproduced here) -->"
+    for protocol in ("quick-train", "paper-train"):
+        svg = (d / "figures" / f"curves--{protocol}--NeedlePick-Standard-v0.svg").read_text()
+        assert label in svg
 
 
 def test_build_is_deterministic(full, tmp_path):
@@ -366,8 +386,8 @@ def test_browser_renders_tables_and_figures(full, tmp_path):
     if browser.chromium() is None:
         pytest.skip("chromium is not installed")
     dom = browser.dump_dom(full / "index.html")
-    assert dom.count("<tr") == (1 + 3 + 2) + (1 + 2 + 1) + (1 + 1 + 1)  # head, runs, paper
-    assert dom.count("<img") == 3 and "dreamerfd" in dom
+    assert dom.count("<tr") == (1 + 3 + 3) + (1 + 2 + 1) + (1 + 1 + 1)  # head, runs, paper
+    assert dom.count("<img") == 4 and "dreamerfd" in dom
     png = browser.screenshot(full / "index.html", tmp_path / "shot.png")
     head = png.read_bytes()[:24]
     assert head[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", head[16:24]) == (1200, 1600)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..protocols.specs import PROTOCOLS
 from .cells import Groups, curves, eval_estimate, evaluation_of, groups
+from . import reported
 from .reported import MARKER
 from .stats import iqm
 from .submissions import Record, variant
@@ -47,8 +48,14 @@ def _new_figure(width: float = 7.0, height: float = 4.0):
 
 
 def curve_figure(rows: Groups, protocol: str, task: str) -> bytes:
-    """Learning curves: IQM across seeds (raw faint, EMA-smoothed bold), min-max seed band."""
+    """Learning curves: IQM across seeds (raw faint, EMA-smoothed bold), min-max seed band; on
+    the authors' task, their own DreamerfD curve up to the protocol's length (dashed)."""
     fig, ax = _new_figure()
+    authors = reported.curve_until(PROTOCOLS[protocol].train_steps)
+    if task == reported.CURVE_TASK and authors:
+        steps, rates = zip(*authors)
+        ax.plot(steps, rates, color="black", linestyle="--", marker=".", linewidth=1,
+                label=f"DreamerfD, the authors' curve, 1 seed {MARKER}")
     for i, (group, runs) in enumerate(rows.items()):
         steps, rates = curves(runs)
         colour = f"C{i % 10}"

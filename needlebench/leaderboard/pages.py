@@ -40,7 +40,8 @@ LEGEND = ("Cells with several seeds give the interquartile mean (IQM) of per-see
           f"that a run of the row's agent beats a run of {REFERENCE} (same protocol and task; "
           f"ties count half), averaged over tasks; — where no {REFERENCE} submission exists.")
 CURVES = (f"Bold: the IQM across seeds smoothed by an EMA (factor {EMA}); faint: unsmoothed; "
-          "band: min-max of the smoothed seeds.")
+          "band: min-max of the smoothed seeds; dashed: the authors' own DreamerfD curve on the "
+          "standard needle (one seed, unsmoothed; reported, not reproduced here).")
 BARS = ("Bars: IQM across seeds with a 95% stratified-bootstrap interval (one seed: its success "
         "with a 95% Wilson interval over its episodes); hatched: the paper's reported values.")
 Section = tuple[Table, list[tuple[str, str, bytes]], str]
@@ -68,6 +69,8 @@ def _sections(records: list[Record]) -> list[Section]:
         by_task: dict[str, dict] = {}
         for key, runs in groups(records, protocol).items():
             by_task.setdefault(key[1], {})[key] = runs
+        if reported.curve_until(PROTOCOLS[protocol].train_steps):  # with or without runs
+            by_task.setdefault(reported.CURVE_TASK, {})
         curves += [(f"curves--{protocol}--{task}.svg", f"Learning curves, {protocol} on {task}. "
                     + CURVES, curve_figure(rows, protocol, task))
                    for task, rows in by_task.items()]

@@ -57,6 +57,15 @@ def training_table(records: list[Record]) -> Table:
                 eval_estimate([r.data["evaluations"][-1] for r in runs]).cell(),
                 eval_estimate(best).cell(), steps_to_half(runs),
                 improvement(runs, ref, final)], False))
+    quick = PROTOCOLS["quick-train"].train_steps
+    curve = reported.curve_until(quick)
+    top = max(curve, key=lambda point: point[1])
+    half = next(s for s, v in reported.CURVE if v >= 0.5)
+    rows.append((_paper_cells("DreamerfD, the authors' curve at 20k") + [
+        Cell("quick-train"), Cell(reported.CURVE_TASK), Cell("1"),
+        Cell(f"{curve[-1][1]:.2f} (reported, {quick // 1000}k steps)", curve[-1][1]),
+        Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]), Cell(f"{half // 1000}k (beyond {quick // 1000}k)", half)]
+        + [Cell("—")], True))
     for label, value_text, value in reported.TRAIN:
         rows.append((_paper_cells(label) + [Cell("paper-train"), Cell(TRANSFER_TASKS[0]),
                                             Cell("paper"), Cell(value_text, value)]
