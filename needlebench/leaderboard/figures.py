@@ -7,8 +7,8 @@ import io
 import numpy as np
 
 from ..protocols.specs import PROTOCOLS
-from .cells import Groups, curves, eval_estimate, evaluation_of, groups
 from . import reported
+from .cells import Groups, curves, eval_estimate, evaluation_of, groups
 from .reported import MARKER
 from .stats import iqm
 from .submissions import Record, variant
