@@ -64,7 +64,8 @@ def training_table(records: list[Record]) -> Table:
     rows.append((_paper_cells("DreamerfD, the authors' curve at 20k") + [
         Cell("quick-train"), Cell(reported.CURVE_TASK), Cell("1"),
         Cell(f"{curve[-1][1]:.2f} (reported, {quick // 1000}k steps)", curve[-1][1]),
-        Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]), Cell(f"{half // 1000}k (beyond {quick // 1000}k)", half)]
+        Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]),
+        Cell(f"{half // 1000}k (beyond {quick // 1000}k)", half)]
         + [Cell("—")], True))
     for label, value_text, value in reported.TRAIN:
         rows.append((_paper_cells(label) + [Cell("paper-train"), Cell(TRANSFER_TASKS[0]),
