@@ -363,3 +363,26 @@ def test_minari_dataset_opens_recovers_its_env_and_replays(tmp_path, monkeypatch
     np.testing.assert_array_equal(np.stack(observations), episode.observations)
     np.testing.assert_array_equal(rewards, episode.rewards)
     env.close()
+
+
+def test_bc_on_tie_sets_accepts_any_equally_good_action(tmp_path):
+    def make():
+        return VirtualClutch(gym.make("NeedlePick-v0", obs_mode="dsa"), 6)
+
+    demos = collect_demos(make, 60, tmp_path / "sets", "dsa", seed=5, sets=True)
+    for ep in demos.episodes:  # every demonstrator action lies in its own set
+        acted = ep["action"] < IDLE
+        assert np.all((ep["good"][acted] >> ep["action"][acted]) & 1)
+        assert np.all(ep["good"][~acted] == 0)
+    assert any(bin(int(g)).count("1") >= 2 for ep in demos.episodes for g in ep["good"])
+    with pytest.raises(ValueError, match="with tie sets"):
+        collect_demos(make, 60, tmp_path / "sets", "dsa", seed=5)
+    agent = Dreamer(PRESETS["tiny"].replace(length=10))
+    data = agent._batch(demos)
+    # An actor that always picks the highest-numbered equally good action: exact on the sets,
+    # wrong wherever that is not the demonstrator's own choice.
+    bits = (data["good"][..., None] >> torch.arange(9)) & 1
+    other = (bits * torch.arange(1, 10)).argmax(-1).roll(-1, 1)
+    logits = torch.nn.functional.one_hot(other, 9).float()[:, :-1] * 50.0
+    assert float(bc_loss(logits, data, sets=True)) < 1e-6
+    assert float(bc_loss(logits, data)) > 1.0

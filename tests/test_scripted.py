@@ -1,9 +1,18 @@
+import gymnasium as gym
 import numpy as np
 import pytest
 from conftest import run_episode
 
-from needlebench.agents.scripted import ScriptedAgent, plan
-from needlebench.tasks.needle_pick import TOGGLE, Y_MINUS, YAW_MINUS, YAW_PLUS, Z_MINUS, Z_PLUS
+from needlebench.agents.scripted import ScriptedAgent, equally_good, plan
+from needlebench.tasks.needle_pick import (
+    TOGGLE,
+    X_MINUS,
+    Y_MINUS,
+    YAW_MINUS,
+    YAW_PLUS,
+    Z_MINUS,
+    Z_PLUS,
+)
 
 
 @pytest.mark.parametrize("task, floor", [
@@ -40,3 +49,41 @@ def test_plan_phases():
     assert plan(np.array([0, 6.0, 10.0]), np.pi / 2, False, False, *args) == Y_MINUS
     assert plan(np.array([0, 6.0, 1.0]), np.pi / 2, False, False, *args) == Z_PLUS  # too low
     assert plan(np.array([0, 6.0, 10.0]), 0.0, False, False, *args) == Y_MINUS  # lateral first
+
+
+def test_plan_follows_a_fixed_axis_order_to_one_grasp_point():
+    """x before y before yaw, towards the middle of the wire, whatever the offsets' sizes."""
+    arc = np.linspace(0, 10, 11)
+    points = np.stack([np.linspace(-5, 5, 11), np.zeros(11), np.full(11, 0.5)], 1)
+    tangents = np.tile([1.0, 0.0, 0.0], (11, 1))
+    args = (points, tangents, arc, 0.5)
+    # 2 mm off in x, 8 mm in y: x first (the old planner moved along the larger offset, y).
+    assert plan(np.array([2.0, 8.0, 10.0]), np.pi / 2, False, False, *args) == X_MINUS
+    assert plan(np.array([0.0, 8.0, 10.0]), 0.0, False, False, *args) == Y_MINUS
+    # The grasp point is the middle of the wire, not the nearest point: from above x = 4 the
+    # demonstrator still goes to x = 0.
+    assert plan(np.array([4.0, 0.0, 10.0]), np.pi / 2, False, False, *args) == X_MINUS
+
+
+def test_equally_good_actions_are_the_commuting_moves():
+    arc = np.linspace(0, 10, 11)
+    points = np.stack([np.linspace(-5, 5, 11), np.zeros(11), np.full(11, 0.5)], 1)
+    tangents = np.tile([1.0, 0.0, 0.0], (11, 1))
+    needle = (points, tangents, arc, 0.5)
+    # Off by one step in x and y, yaw aligned, high up: x, y and z− all shorten the approach.
+    assert equally_good(np.array([2.0, 2.0, 10.0]), np.pi / 2, needle) == [X_MINUS, Y_MINUS,
+                                                                          Z_MINUS]
+    # Aligned above the grasp: only descending; at the bottom: only closing the jaw.
+    assert equally_good(np.array([0.0, 0.0, 10.0]), np.pi / 2, needle) == [Z_MINUS]
+    assert equally_good(np.array([0.0, 0.0, 0.0]), np.pi / 2, needle) == [TOGGLE]
+    # Its own choice is always in the set, on real episodes too.
+    env = gym.make("NeedlePick-Standard-v0", obs_mode="state")
+    agent = ScriptedAgent(env)
+    env.reset(seed=3)
+    done = False
+    while not done:
+        action = agent.act()
+        assert action in agent.equally_good()
+        _, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    env.close()

@@ -32,11 +32,13 @@ class Collector:
         self.replay.add(make_step(obs, self.obs_mode, IDLE, 0.0, first=True))
         return obs
 
-    def step(self, action: int) -> tuple[Any, float, bool, bool, dict]:
+    def step(self, action: int, good: list[int] | None = None
+             ) -> tuple[Any, float, bool, bool, dict]:
+        """Step ``action``; ``good``: the actions that were as good (a demonstrator's ties)."""
         obs, reward, terminated, truncated, info = self.env.step(action)
         executed = IDLE if info.get("clutch_engaged") else action
         self.replay.add(make_step(obs, self.obs_mode, executed, reward,
-                                  last=terminated or truncated, terminal=terminated))
+                                  last=terminated or truncated, terminal=terminated, good=good))
         return obs, float(reward), terminated, truncated, info
 
     def close(self) -> None:

@@ -41,13 +41,19 @@ def _load_record(directory: Path, n_episodes: int) -> dict:
 
 
 def collect_demos(make_env: Callable[[], gym.Env], steps: int, directory: str | os.PathLike,
-                  obs_mode: str, seed: int = 10_000) -> Replay:
-    """A replay with at least ``steps`` demonstration steps (reused from ``directory``)."""
+                  obs_mode: str, seed: int = 10_000, sets: bool = False) -> Replay:
+    """A replay with at least ``steps`` demonstration steps (reused from ``directory``);
+    ``sets`` also stores each step's equally good actions (the replay's ``good``; about 10 ms
+    a step)."""
     directory = Path(directory)
     replay = Replay(directory)
+    record = _load_record(directory, replay.n_episodes)
+    if replay.n_episodes and record.get("sets", False) != sets:
+        raise ValueError(f"the demonstrations in {str(directory)!r} were collected "
+                         f"{'without' if sets else 'with'} tie sets; use another directory")
     if len(replay) >= steps:
         return replay
-    record = _load_record(directory, replay.n_episodes)
+    record["sets"] = sets
     env = make_env()
     spec = env.spec.to_json() if env.spec is not None else None
     if record["env_spec"] is not None and record["env_spec"] != spec:
@@ -61,7 +67,8 @@ def collect_demos(make_env: Callable[[], gym.Env], steps: int, directory: str | 
         actions, done = [], False
         while not done:
             action = agent.act()
-            _, _, terminated, truncated, _ = collector.step(action)
+            good = agent.equally_good() if sets else None
+            _, _, terminated, truncated, _ = collector.step(action, good)
             done = terminated or truncated
             actions.append(int(action))
         record["episodes"].append({"seed": episode_seed, "actions": actions})

@@ -1,7 +1,8 @@
 """Replay: whole episodes, sampled as fixed-length chunks of the episode stream.
 
 Each step stores the observation, the action that *led to* it (``action``, 9 = idle, and
-``is_first`` steps carry no action), the reward received on arriving, and the flags
+``is_first`` steps carry no action), the actions that were as good (``good``, a bit mask: a
+demonstrator's tie set, else the action itself), the reward received on arriving, and the flags
 ``is_first`` / ``is_last`` / ``is_terminal``. A timeout sets ``is_last`` without
 ``is_terminal``. Chunks are sampled as DreamerV2's: an episode uniformly, then a chunk in it
 (so short successful episodes weigh as much as long timeouts). Finished episodes are also
@@ -17,8 +18,9 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..tasks import dsa
+from ..tasks.needle_pick import IDLE
 
-KEYS = ("image", "scalars", "action", "reward", "is_first", "is_last", "is_terminal")
+KEYS = ("image", "scalars", "action", "good", "reward", "is_first", "is_last", "is_terminal")
 N_SCALARS = 1 + 4  # jaw closed, one-hot FSM state
 
 
@@ -34,11 +36,19 @@ def observation_arrays(obs, mode: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(image, np.uint8), scalars
 
 
+def action_mask(actions) -> int:
+    """A bit per task action (bit a: action a), the ``good`` field of a step."""
+    return sum(1 << int(a) for a in set(actions) if 0 <= a < IDLE)
+
+
 def make_step(obs, mode: str, action: int, reward: float, first: bool = False,
-              last: bool = False, terminal: bool = False) -> dict:
-    """One replay step: ``action`` is the executed action that led to ``obs`` (9 = idle)."""
+              last: bool = False, terminal: bool = False, good: list[int] | None = None) -> dict:
+    """One replay step: ``action`` is the executed action that led to ``obs`` (9 = idle);
+    ``good`` the actions that were as good as it (a demonstrator's tie set; default: itself)."""
     image, scalars = observation_arrays(obs, mode)
+    good = [action] if good is None or action == IDLE else good
     return {"image": image, "scalars": scalars, "action": np.int64(action),
+            "good": np.int64(action_mask(good)),
             "reward": np.float32(reward), "is_first": bool(first), "is_last": bool(last),
             "is_terminal": bool(terminal)}
 
@@ -53,7 +63,7 @@ class Replay:
             self.directory.mkdir(parents=True, exist_ok=True)
             for path in sorted(self.directory.glob("ep-*.npz")):
                 with np.load(path) as data:
-                    self._append({k: data[k] for k in KEYS}, save=False)
+                    self._append({k: data[k] for k in KEYS if k in data}, save=False)
 
     def truncate(self, n: int) -> None:
         """Keep the first ``n`` episodes only, on disk too (a resumed run drops what it
@@ -82,10 +92,12 @@ class Replay:
             self._append(episode)
 
     def add_episode(self, episode: dict[str, np.ndarray], save: bool = True) -> None:
-        self._append({k: np.asarray(episode[k]) for k in KEYS}, save)
+        self._append({k: np.asarray(episode[k]) for k in KEYS if k in episode}, save)
 
     def _append(self, episode: dict[str, np.ndarray], save: bool = True) -> None:
         n = len(episode["reward"])
+        if "good" not in episode:  # saved before tie sets were stored: the action alone
+            episode["good"] = np.asarray([action_mask([a]) for a in episode["action"]], np.int64)
         if not episode["is_first"][0] or not episode["is_last"][-1]:
             raise ValueError("an episode must start with is_first and end with is_last")
         if save and self.directory is not None:

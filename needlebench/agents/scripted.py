@@ -22,9 +22,12 @@ It emits the task's 9 discrete actions, so its episodes are valid demonstrations
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from ..tasks.needle_pick import (
+    N_ACTIONS,
     STEP_MM,
     STEP_YAW,
     TOGGLE,
@@ -77,15 +80,18 @@ def grasp_order(points: np.ndarray, tangents: np.ndarray, arc: np.ndarray,
 
 
 def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
-         points: np.ndarray, tangents: np.ndarray, arc: np.ndarray, wire_radius: float) -> int:
-    """The next action for a gripper at ``tip``/``yaw`` and a needle centreline in world mm."""
+         points: np.ndarray, tangents: np.ndarray, arc: np.ndarray, wire_radius: float,
+         order: tuple[np.ndarray, np.ndarray] | None = None) -> int:
+    """The next action for a gripper at ``tip``/``yaw`` and a needle centreline in world mm
+    (``order``: :func:`grasp_order` of the needle, when known)."""
     if grasped:
         return Z_PLUS
     if jaw_closed:
         return TOGGLE
     grid = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)], float)
     target = None
-    for index, want in zip(*grasp_order(points, tangents, arc, wire_radius)):
+    order = grasp_order(points, tangents, arc, wire_radius) if order is None else order
+    for index, want in zip(*order):
         k_yaw = float(np.rint(_wrap_half_turn(want - yaw) / STEP_YAW))
         final_yaw = np.full(len(grid), yaw + STEP_YAW * k_yaw)
         k_xy = np.rint((points[index, :2] - tip[:2]) / STEP_MM) + grid
@@ -114,6 +120,60 @@ def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
     return TOGGLE
 
 
+# The 8 moves' kinematics, (axis, sign), yaw as axis 3: what the task does to tip and yaw.
+_MOVES = ((0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1), (3, -1), (3, 1))
+_MAX_APPROACH = 60
+
+
+def _moved(tip: np.ndarray, yaw: float, action: int) -> tuple[np.ndarray, float]:
+    axis, sign = _MOVES[action]
+    if axis == 3:
+        return tip, yaw + sign * STEP_YAW
+    moved = np.array(tip, float)
+    moved[axis] += sign * STEP_MM
+    if not WORKSPACE_MM[axis, 0] <= moved[axis] <= WORKSPACE_MM[axis, 1]:
+        return tip, yaw  # the task replaces a move out of the workspace by idle
+    return moved, yaw
+
+
+def approach_length(planner: Callable[..., int], tip: np.ndarray, yaw: float,
+                    needle: tuple) -> float:
+    """Steps until ``planner`` closes the open jaw on the wire (a kinematic roll-out: the
+    needle stays where it lies; inf if it never closes)."""
+    for n in range(1, _MAX_APPROACH + 1):
+        action = planner(tip, yaw, False, False, *needle)
+        if action == TOGGLE:
+            return n
+        tip, yaw = _moved(tip, yaw, action)
+    return np.inf
+
+
+def equally_good(tip: np.ndarray, yaw: float, needle: tuple,
+                 planner: Callable[..., int] | None = None, memo: dict | None = None) -> list[int]:
+    """The actions after which the demonstrator (or ``planner``, with :func:`plan`'s
+    signature) closes the open jaw on the wire as soon as after its own choice; ``needle`` is
+    (points, tangents, arc, wire_radius). The moves commute, so this set has several actions
+    whenever more than one axis is still off (whatever the tie order). ``memo`` (a dict kept
+    for one needle pose) remembers the default planner's decisions across calls."""
+    if planner is None:
+        order, memo = grasp_order(*needle), {} if memo is None else memo
+
+        def planner(tip, yaw, *state_and_needle):
+            key = (*np.round(tip, 6), round(yaw, 9))
+            if key not in memo:
+                memo[key] = plan(tip, yaw, *state_and_needle, order=order)
+            return memo[key]
+    own = planner(tip, yaw, False, False, *needle)
+    lengths = []
+    for action in range(N_ACTIONS):
+        if action == TOGGLE:  # closing early costs the reopening, unless it is the grasp
+            n = 1 if own == TOGGLE else 2 + approach_length(planner, tip, yaw, needle)
+        else:
+            n = 1 + approach_length(planner, *_moved(tip, yaw, action), needle)
+        lengths.append(n)
+    return [a for a, n in enumerate(lengths) if n == lengths[own]]
+
+
 class ScriptedAgent(Agent):
     """Demonstrator bound to one environment (it reads the privileged state, not ``obs``)."""
 
@@ -123,13 +183,28 @@ class ScriptedAgent(Agent):
     def __init__(self, env=None, seed: int = 0) -> None:
         super().__init__(seed)
         self.env = env
+        self._memo: tuple[bytes, dict] = (b"", {})  # plan() per state, for one needle pose
 
     def bind(self, env) -> None:
         self.env = env
 
+    def _needle(self) -> tuple:
+        scene = self.env.unwrapped.scene
+        return (*scene.needle_world(), scene.needle.arc_length, scene.needle.wire_radius)
+
     def act(self, obs=None) -> int:
         scene = self.env.unwrapped.scene
-        points, tangents = scene.needle_world()
-        needle = scene.needle
-        return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, points, tangents,
-                    needle.arc_length, needle.wire_radius)
+        return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, *self._needle())
+
+    def equally_good(self) -> list[int]:
+        """The actions as good as :meth:`act`'s in the current state (:func:`equally_good`);
+        just the action itself once the jaw is closed or the needle held."""
+        scene = self.env.unwrapped.scene
+        if scene.jaw_closed or scene.grasped:
+            return [self.act()]
+        needle = self._needle()
+        pose = needle[0].tobytes()
+        if self._memo[0] != pose:
+            self._memo = (pose, {})
+        return equally_good(np.asarray(scene.tip, float), float(scene.yaw), needle,
+                            memo=self._memo[1])

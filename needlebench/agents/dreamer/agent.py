@@ -132,6 +132,7 @@ class Dreamer(Agent):
             "scalars": torch.as_tensor(raw["scalars"], device=d).float(),
             "action": action * (1 - first).unsqueeze(-1),
             "action_index": torch.as_tensor(raw["action"], device=d).long(),
+            "good": torch.as_tensor(raw["good"], device=d).long(),
             "reward": torch.as_tensor(raw["reward"], device=d).float(),
             "is_first": first,
             "is_terminal": torch.as_tensor(raw["is_terminal"], device=d).float(),
@@ -177,7 +178,7 @@ class Dreamer(Agent):
             log.info("demonstrations: collecting %d steps with the scripted demonstrator",
                      demo_steps)
             demos = collect_demos(make_env, demo_steps, run_dir / "demos", self.obs_mode,
-                                  seed=demo_seed(self.seed))
+                                  seed=demo_seed(self.seed), sets=cfg.bc_set)
             log.info("demonstrations: %d steps in %d episodes", len(demos), demos.n_episodes)
         collector = Collector(make_env(), self.obs_mode, replay)
         episode = replay.n_episodes  # finished episodes (a resumed run lost the one running)

@@ -35,21 +35,30 @@ def lambda_return(reward: torch.Tensor, value: torch.Tensor, discount: torch.Ten
     return torch.stack(out[::-1])
 
 
-def bc_loss(logits: torch.Tensor, data: dict[str, torch.Tensor], skip: int = 0) -> torch.Tensor:
+def bc_loss(logits: torch.Tensor, data: dict[str, torch.Tensor], skip: int = 0,
+            sets: bool = False) -> torch.Tensor:
     """NLL of the demonstrated action that follows each posterior state.
 
     ``logits[:, t]`` is the actor's output at demo posterior t < T − 1. The action stored at
     step t + 1 is the one taken after observing step t; it is a target only within one
     episode, when it was the demonstrator's own (not the clutch's idle), and from posterior
-    ``skip`` on (the first posteriors of a chunk have seen too little to act on).
+    ``skip`` on (the first posteriors of a chunk have seen too little to act on). ``sets``:
+    −log Σ π(a) over the demonstrator's equally good actions (``good``) instead.
     """
     actions = logits.shape[-1]
     target = data["action_index"][:, 1:]
     valid = (target < actions) & (data["is_first"][:, 1:] == 0)
     valid[:, :skip] = False
-    nll = F.cross_entropy(logits.reshape(-1, actions), target.clamp(max=actions - 1).reshape(-1),
-                          reduction="none").reshape(target.shape)
-    return (nll * valid).sum() / valid.sum().clamp(min=1)
+    logp = logits.log_softmax(-1)
+    if sets:
+        bits = (data["good"][:, 1:, None] >> torch.arange(actions, device=logits.device)) & 1
+        some = bits.any(-1)
+        valid &= some
+        bits = torch.where(some.unsqueeze(-1), bits, 1)  # no set (masked out): finite, no NaN
+        nll = -logp.masked_fill(bits == 0, float("-inf")).logsumexp(-1)
+    else:
+        nll = -logp.gather(-1, target.clamp(max=actions - 1).unsqueeze(-1)).squeeze(-1)
+    return torch.where(valid, nll, 0.0).sum() / valid.sum().clamp(min=1)
 
 
 def _log_prob_entropy(logits: torch.Tensor, index: torch.Tensor
@@ -103,7 +112,7 @@ class ActorCritic(nn.Module):
             if demo is not None and cfg.bc > 0:
                 post, data = demo
                 feat = wm.rssm.feat({k: v.detach() for k, v in post.items()})
-                bc = bc_loss(self.actor(feat[:, :-1]).float(), data, cfg.bc_skip)
+                bc = bc_loss(self.actor(feat[:, :-1]).float(), data, cfg.bc_skip, cfg.bc_set)
                 actor_loss = actor_loss + cfg.bc * bc
                 metrics["bc_loss"] = bc
             critic_loss = 0.5 * (weight * (self.critic(feats[:-1]).squeeze(-1).float()

@@ -58,6 +58,10 @@ class DreamerConfig:
     # Behaviour cloning skips the first ``bc_skip`` posterior states of each chunk, whose
     # posterior has not settled yet (the authors' config skips 2).
     bc_skip: int = 2
+    # BC on −log Σ π(a) over the demonstrator's equally good actions (its moves commute, so
+    # about 65 % of its decisions have several; `benchmarks/demo_ties.py`) instead of the NLL of
+    # the one it took (the paper's). The demonstrations then store those sets.
+    bc_set: bool = False
     # Implementation (the same numbers either way): one world-model pass over the policy and
     # demonstration batches together (False: one pass per batch, the reference).
     fused_update: bool = True
