@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 
-from needlebench.agents.base import Agent, agent_specs, make_agent, training_seed
+from needlebench.agents.base import Agent, agent_specs, demo_seed, make_agent, training_seed
 from needlebench.agents.dreamer.config import PRESETS as DREAMER_PRESETS
 from needlebench.agents.ppo import PPOAgent
 from needlebench.agents.random import RandomAgent
@@ -81,6 +81,15 @@ def test_training_seeds_are_pure_and_never_evaluation_seeds():
     seeds = [training_seed(s, k) for s in range(3) for k in range(50)]
     assert seeds == [training_seed(s, k) for s in range(3) for k in range(50)]
     assert len(set(seeds)) == len(seeds) and min(seeds) >= 2**32
+
+
+def test_demonstration_seeds_are_the_seed_s_own():
+    """Each training seed gets demonstrations of its own (they were 10,000 + seed + k, so seeds
+    0 and 1 shared all but one episode), never training or evaluation episodes."""
+    demos = {s: set(range(demo_seed(s), demo_seed(s) + 5000)) for s in range(3)}
+    assert not (demos[0] & demos[1]) and not (demos[1] & demos[2])
+    assert min(demo_seed(s) for s in range(3)) > 2**33 - 1 >= max(
+        training_seed(s, k) for s in range(3) for k in range(50))
 
 
 def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path, monkeypatch):
