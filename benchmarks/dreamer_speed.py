@@ -1,6 +1,6 @@
 """DreamerfD training speed: gradient updates per second and policy-step latency per preset.
 
-    python benchmarks/dreamer_speed.py [--presets tiny small paper] [--device cpu|cuda]
+    python benchmarks/dreamer_speed.py [--presets tiny small cpu paper] [--device cpu|cuda]
     python benchmarks/dreamer_speed.py --compare [--baseline f6fb566] [--rounds 3]
 
 Batches come from a small synthetic replay of DSA-shaped episodes (speed does not depend on
@@ -26,7 +26,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "f6fb566"  # the update before issue 11 (two world-model passes, eager sampling)
-DEFAULT_UPDATES = {"tiny": 50, "small": 20, "paper": 3}
+DEFAULT_UPDATES = {"tiny": 50, "small": 20, "cpu": 10, "paper": 3}
 
 
 def synthetic_replay(steps: int = 400, seed: int = 0):
@@ -123,7 +123,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--presets", nargs="+", default=["tiny", "small", "paper"])
+    parser.add_argument("--presets", nargs="+", default=["tiny", "small", "cpu", "paper"])
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--updates", type=int, default=0, help="per preset (0: by preset)")
     parser.add_argument("--threads", type=int, default=torch.get_num_threads(),
