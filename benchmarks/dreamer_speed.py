@@ -103,6 +103,13 @@ def compare(presets: list[str], baseline: str, rounds: int, updates: int, device
                   f"{threads} torch threads, {rounds} alternating rounds per preset")
             for name in presets:
                 n = updates or DEFAULT_UPDATES[name]
+                probe = subprocess.run([sys.executable, "-c", "from needlebench.agents.dreamer."
+                                        f"config import PRESETS; assert {name!r} in PRESETS"],
+                                       env={**os.environ, "PYTHONPATH": str(tree)}, cwd=tree,
+                                       capture_output=True)
+                if probe.returncode:
+                    print(f"{name:6s} skipped: the baseline has no such preset")
+                    continue
                 runs: dict[str, list[dict]] = {"baseline": [], "current": []}
                 for _ in range(rounds):
                     runs["baseline"].append(_worker(tree, name, device, n, threads))
