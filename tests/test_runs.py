@@ -5,7 +5,14 @@ import json
 import pytest
 import torch
 
-from needlebench.agents.base import Agent, agent_specs, demo_seed, make_agent, training_seed
+from needlebench.agents.base import (
+    Agent,
+    agent_specs,
+    demo_seed,
+    make_agent,
+    training_seed,
+    write_run_record,
+)
 from needlebench.agents.dreamer.config import PRESETS as DREAMER_PRESETS
 from needlebench.agents.ppo import PPOAgent
 from needlebench.agents.random import RandomAgent
@@ -256,3 +263,24 @@ def test_a_run_prints_its_phases_without_a_terminal(tmp_path, capsys, monkeypatc
                   "training: 1 updates every 10 steps", "step 20: evaluation success",
                   "step 40: evaluation success"):
         assert phase in err, err
+
+
+def test_a_checkpoint_saved_before_a_field_existed_still_loads(tmp_path):
+    """A config field added later (bc_set) at the value that does what the old code did: the
+    checkpoint loads; a missing field that changes behaviour (bc_skip) is refused."""
+    agent = make_agent("dreamerfd", preset="tiny", seed=4)
+    agent.save(tmp_path)
+    write_run_record(tmp_path, agent, task=TASK, protocol="quick-train", step=10)
+
+    def drop(key):
+        for name in ("agent.json", "run.json"):
+            data = json.loads((tmp_path / name).read_text())
+            data["config"].pop(key)
+            (tmp_path / name).write_text(json.dumps(data))
+
+    drop("bc_set")
+    loaded = Agent.from_checkpoint(tmp_path)
+    assert loaded.cfg == agent.cfg
+    drop("bc_skip")
+    with pytest.raises(ValueError, match="config"):
+        Agent.from_checkpoint(tmp_path)

@@ -57,12 +57,17 @@ class Agent(ABC):
         if not isinstance(agent, cls):
             raise ValueError(f"checkpoint {str(directory)!r} holds a {type(agent).__name__}, "
                              f"not a {cls.__name__}")
-        if agent.config() != record["config"]:
+        if not same_config(agent.config(), record["config"], agent.added_fields()):
             raise ValueError(f"checkpoint {str(directory)!r}: its run record's config does not "
                              f"match agent {name!r} with preset {record['preset']!r} and "
                              f"overrides {record.get('overrides') or {}}")
         agent.load(directory)
         return agent
+
+    def added_fields(self) -> dict:
+        """Config fields added after some checkpoints were saved, each with the value that does
+        what those checkpoints did (so they still load)."""
+        return {}
 
     @abstractmethod
     def act(self, obs: Any) -> int:
@@ -117,6 +122,14 @@ def training_seed(seed: int, episode: int) -> int:
     import numpy as np
 
     return 2**32 + int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+
+
+def same_config(current: dict, saved: dict, added: dict) -> bool:
+    """Whether a checkpoint's ``saved`` config is ``current``: equal on every saved field, and
+    every field it lacks one of ``added`` (fields added since) at its earlier behaviour."""
+    missing = set(current) - set(saved)
+    return (set(saved) <= set(current) and all(current[k] == saved[k] for k in saved)
+            and all(k in added and current[k] == added[k] for k in missing))
 
 
 def demo_seed(seed: int) -> int:

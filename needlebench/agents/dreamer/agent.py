@@ -21,12 +21,20 @@ import torch.nn.functional as F
 
 from ...atomic import atomic_path
 from ...tasks.needle_pick import N_ACTIONS
-from ..base import Agent, Callback, EnvFactory, check_checkpoint, demo_seed, training_seed
+from ..base import (
+    Agent,
+    Callback,
+    EnvFactory,
+    check_checkpoint,
+    demo_seed,
+    same_config,
+    training_seed,
+)
 from ..collector import Collector, executed_action
 from ..demos import collect_demos
 from ..replay import Replay, observation_arrays
 from .behavior import ActorCritic
-from .config import DreamerConfig
+from .config import ADDED_FIELDS, DreamerConfig
 from .nets import scale_image
 from .rssm import sample_index
 from .world_model import WorldModel
@@ -55,6 +63,9 @@ class Dreamer(Agent):
 
     def config(self) -> dict:
         return self.cfg.to_dict()
+
+    def added_fields(self) -> dict:
+        return dict(ADDED_FIELDS)
 
     @property
     def actor(self) -> torch.nn.Module:
@@ -240,7 +251,7 @@ class Dreamer(Agent):
 
     def load(self, directory: Path) -> None:
         info = check_checkpoint(directory, self.name)
-        if info.get("config") != self.cfg.to_dict():
+        if not same_config(self.cfg.to_dict(), info.get("config") or {}, self.added_fields()):
             raise ValueError(f"checkpoint {str(directory)!r} was trained with another config "
                              f"(preset {info.get('config', {}).get('preset')!r})")
         path = Path(directory) / "model.pt"

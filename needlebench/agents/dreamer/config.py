@@ -98,6 +98,10 @@ class DreamerConfig:
         return dataclasses.asdict(self)
 
 
+#: Fields added after checkpoints were saved without them, with the value that does what those
+#: checkpoints did: such a checkpoint still loads when its config has that value.
+ADDED_FIELDS = {"bc_set": False}
+
 PRESETS: dict[str, DreamerConfig] = {
     "paper": DreamerConfig(),
     # The earlier CPU preset (8-deep CNN, batches of 8, actor lr above the critic's): kept as the
