@@ -194,8 +194,8 @@ def test_reported_rows_come_from_the_paper_only(tmp_path):
     pages.build(d)
     md = (d / "README.md").read_text()
     marked = [line for line in md.splitlines() if reported.MARKER in line]
-    assert len(marked) == 4  # two training rows, transfer, robustness
-    assert (d / "index.html").read_text().count("<tr class=paper>") == 4
+    assert len(marked) == 5  # three training rows (one the authors' curve), transfer, robustness
+    assert (d / "index.html").read_text().count("<tr class=paper>") == 5
 
 
 @pytest.mark.parametrize("created", ["yesterday", "2024-02-30T00:00:00Z", "1970-01-01T00:00:00Z",

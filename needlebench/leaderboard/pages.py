@@ -41,7 +41,8 @@ LEGEND = ("Cells with several seeds give the interquartile mean (IQM) of per-see
           f"ties count half), averaged over tasks; — where no {REFERENCE} submission exists.")
 CURVES = (f"Bold: the IQM across seeds smoothed by an EMA (factor {EMA}); faint: unsmoothed; "
           "band: min-max of the smoothed seeds; dashed: the authors' own DreamerfD curve on the "
-          "standard needle (one seed, unsmoothed; reported, not reproduced here).")
+          "standard needle (one seed, unsmoothed; reported, not reproduced here; "
+          f"{reported.CURVE_SOURCE}).")
 BARS = ("Bars: IQM across seeds with a 95% stratified-bootstrap interval (one seed: its success "
         "with a 95% Wilson interval over its episodes); hatched: the paper's reported values.")
 Section = tuple[Table, list[tuple[str, str, bytes]], str]
