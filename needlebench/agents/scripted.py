@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from ..tasks.needle_pick import (
+    ACTIONS,
     N_ACTIONS,
     STEP_MM,
     STEP_YAW,
@@ -120,20 +121,16 @@ def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
     return TOGGLE
 
 
-# The 8 moves' kinematics, (axis, sign), yaw as axis 3: what the task does to tip and yaw.
-_MOVES = ((0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1), (3, -1), (3, 1))
 _MAX_APPROACH = 60
 
 
 def _moved(tip: np.ndarray, yaw: float, action: int) -> tuple[np.ndarray, float]:
-    axis, sign = _MOVES[action]
-    if axis == 3:
-        return tip, yaw + sign * STEP_YAW
-    moved = np.array(tip, float)
-    moved[axis] += sign * STEP_MM
-    if not WORKSPACE_MM[axis, 0] <= moved[axis] <= WORKSPACE_MM[axis, 1]:
-        return tip, yaw  # the task replaces a move out of the workspace by idle
-    return moved, yaw
+    """Tip and yaw after a move (:data:`~needlebench.tasks.needle_pick.ACTIONS`)."""
+    dx, dy, dz, dyaw, _ = ACTIONS[action]
+    moved = np.asarray(tip, float) + (dx, dy, dz)
+    if np.any(moved < WORKSPACE_MM[:, 0]) or np.any(moved > WORKSPACE_MM[:, 1]):
+        return tip, yaw + dyaw  # the task replaces a move out of the workspace by idle
+    return moved, yaw + dyaw
 
 
 def approach_length(planner: Callable[..., int], tip: np.ndarray, yaw: float,
