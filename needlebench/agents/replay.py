@@ -57,7 +57,7 @@ class Replay:
     def __init__(self, directory: str | os.PathLike | None = None) -> None:
         self.directory = Path(directory) if directory is not None else None
         self.episodes: list[dict[str, np.ndarray]] = []
-        self._ends = np.zeros(0, dtype=np.int64)  # cumulative episode lengths
+        self._steps = 0
         self._current: list[dict] = []
         if self.directory is not None:
             self.directory.mkdir(parents=True, exist_ok=True)
@@ -74,10 +74,10 @@ class Replay:
             for path in sorted(self.directory.glob("ep-*.npz"))[n:]:
                 path.unlink()
         self.episodes = self.episodes[:n]
-        self._ends = self._ends[:n]
+        self._steps = sum(len(ep["reward"]) for ep in self.episodes)
 
     def __len__(self) -> int:
-        return int(self._ends[-1]) if len(self._ends) else 0
+        return self._steps
 
     @property
     def n_episodes(self) -> int:
@@ -105,7 +105,7 @@ class Replay:
             with atomic_path(path) as tmp:
                 np.savez_compressed(tmp, **episode)
         self.episodes.append(episode)
-        self._ends = np.append(self._ends, len(self) + n)
+        self._steps += n
 
     def sample(self, batch: int, length: int, rng: np.random.Generator,
                also: "Replay | None" = None) -> dict[str, np.ndarray]:
