@@ -114,8 +114,8 @@ PRESETS: dict[str, DreamerConfig] = {
     ),
     # The 2-core CPU default for learning runs (quick-train): not starved like `small`, a
     # 16-deep CNN, batches of 16 × 10, the actor's learning rate below the critic's as in the
-    # paper's table, 1,000 demo-only updates then 5 per 50 steps (a 20k-step run here: about
-    # 40 min with one thread).
+    # paper's table, 1,000 demo-only updates then 5 per 50 steps (a 20k-step run here: 46 min
+    # with one thread, two runs side by side).
     "cpu": DreamerConfig(
         deter=128, stoch=16, classes=16, cnn_depth=16, units=128, layers=2,
         batch=16, length=10, train_every=50, train_updates=5, pretrain_updates=1000,
