@@ -21,9 +21,11 @@ import torch.nn.functional as F
 import needlebench  # noqa: F401
 from needlebench.agents.base import Agent
 from needlebench.agents.demos import collect_demos
+from needlebench.agents.dreamer.agent import WM_ACTIONS
 from needlebench.agents.dreamer.nets import scale_image
 from needlebench.agents.replay import Replay
-from needlebench.protocols.runner import env_factory
+from needlebench.protocols.runner import env_factory, evaluate
+from needlebench.tasks.needle_pick import IDLE
 
 PROBE_SEED = 3 * 10**12  # no training, demonstration or evaluation episode uses these
 
@@ -33,13 +35,13 @@ def cloning_accuracy(agent, demos: Replay) -> tuple[float, float, int]:
     for ep in demos.episodes:
         e = {k: torch.as_tensor(v)[None] for k, v in ep.items()}
         first = e["is_first"].float()
-        action = F.one_hot(e["action"].long(), 10).float() * (1 - first).unsqueeze(-1)
+        action = F.one_hot(e["action"].long(), WM_ACTIONS).float() * (1 - first).unsqueeze(-1)
         with torch.no_grad():
             embed = agent.wm.embed(scale_image(e["image"]), e["scalars"].float())
             post, _ = agent.wm.rssm.observe(embed, action, first)
             pred = agent.actor(agent.wm.rssm.feat(post)).argmax(-1)[0, :-1]
         target, good = e["action"][0, 1:], e["good"][0, 1:]
-        valid = target < 9
+        valid = target < IDLE
         exact += int((pred[valid] == target[valid]).sum())
         in_set += int(((good[valid] >> pred[valid]) & 1).sum())
         total += int(valid.sum())
@@ -47,17 +49,13 @@ def cloning_accuracy(agent, demos: Replay) -> tuple[float, float, int]:
 
 
 def success(agent, make_env, episodes: int) -> int:
-    env, wins = make_env(), 0
-    for k in range(episodes):
-        agent.reset()
-        obs, _ = env.reset(seed=PROBE_SEED + k)
-        done, info = False, {}
-        while not done:
-            obs, _, terminated, truncated, info = env.step(agent.act(obs))
-            done = terminated or truncated
-        wins += bool(info.get("is_success"))
-    env.close()
-    return wins
+    """Successes on ``episodes`` fresh episodes (the runner's own evaluation loop)."""
+    env = make_env()
+    try:
+        seeds = [PROBE_SEED + k for k in range(episodes)]
+        return sum(e["success"] for e in evaluate(agent, env, seeds))
+    finally:
+        env.close()
 
 
 def main() -> None:

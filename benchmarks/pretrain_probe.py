@@ -47,7 +47,7 @@ def main() -> None:
                               demo_seed(args.seed), sets=agent.cfg.bc_set)
         fresh = collect_demos(make_env, 1500, f"{tmp}/fresh", agent.obs_mode, PROBE_SEED,
                               sets=True)
-    burst = agent._pretrain(Replay(), demos, agent.cfg.pretrain_updates)
+    burst = [agent.update(Replay(), demos) for _ in range(agent.cfg.pretrain_updates)]
     exact, in_set, n = cloning_accuracy(agent, fresh)
     wins = success(agent, make_env, args.episodes)
     print(f"{args.preset} {' '.join(args.set)}: {agent.cfg.pretrain_updates} updates on "
