@@ -5,7 +5,8 @@ A quick-train run's first evaluation (2k steps) mostly measures this phase, so a
 the task, the demonstrator or the agent that breaks cloning shows here in minutes instead of a
 46-minute run. It builds the agent (``--preset``, ``--set``), collects ``--demo-steps``
 demonstrations as a training run does (the seed's own), runs the preset's
-``pretrain_updates`` on them and reports, on fresh episodes no run uses:
+``pretrain_updates`` on them and reports cloning accuracy on fresh demonstrations, and greedy
+and sampled closed-loop success on the same fresh episodes (seeds no run uses):
 
     python benchmarks/pretrain_probe.py [--preset small] [--set KEY=VALUE ...] [--episodes 30]
 """
@@ -13,6 +14,7 @@ demonstrations as a training run does (the seed's own), runs the preset's
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 import time
 
@@ -49,11 +51,15 @@ def main() -> None:
                               sets=True)
     burst = [agent.update(Replay(), demos) for _ in range(agent.cfg.pretrain_updates)]
     exact, in_set, n = cloning_accuracy(agent, fresh)
-    wins = success(agent, make_env, args.episodes)
+    wins = {}
+    for sample in (False, True):  # the same fresh episodes, greedy then sampled as in training
+        agent.cfg = dataclasses.replace(agent.cfg, eval_sample=sample)
+        wins["sampled" if sample else "greedy"] = success(agent, make_env, args.episodes)
     print(f"{args.preset} {' '.join(args.set)}: {agent.cfg.pretrain_updates} updates on "
           f"{len(demos)} demo steps, bc_loss {burst[-1].get('bc_loss', float('nan')):.3f}; "
-          f"{n} fresh decisions: exact {exact:.3f}, in the tie set {in_set:.3f}; "
-          f"closed loop (greedy): {wins}/{args.episodes}; {time.perf_counter() - start:.0f} s")
+          f"{n} fresh decisions: exact {exact:.3f}, in the tie set {in_set:.3f}; closed loop: "
+          + ", ".join(f"{k} {v}/{args.episodes}" for k, v in wins.items())
+          + f"; {time.perf_counter() - start:.0f} s")
 
 
 if __name__ == "__main__":
