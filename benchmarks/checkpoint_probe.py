@@ -58,6 +58,16 @@ def success(agent, make_env, episodes: int) -> int:
         env.close()
 
 
+def greedy_and_sampled(agent, make_env, episodes: int) -> dict[str, int]:
+    """:func:`success` greedily, then with sampled actions as in training, on the same
+    episodes (the agent is left sampling)."""
+    wins = {}
+    for sample in (False, True):
+        agent.cfg = dataclasses.replace(agent.cfg, eval_sample=sample)
+        wins["sampled" if sample else "greedy"] = success(agent, make_env, episodes)
+    return wins
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("checkpoint")
@@ -73,10 +83,8 @@ def main() -> None:
     exact, in_set, n = cloning_accuracy(agent, demos)
     print(f"{args.checkpoint}: {n} fresh demonstration decisions: exact {exact:.3f}, "
           f"in the tie set {in_set:.3f}")
-    for sample in (False, True):
-        agent.cfg = dataclasses.replace(agent.cfg, eval_sample=sample)
-        wins = success(agent, make_env, args.episodes)
-        print(f"closed loop, {'sampled' if sample else 'greedy'} actions: {wins}/{args.episodes}")
+    for mode, wins in greedy_and_sampled(agent, make_env, args.episodes).items():
+        print(f"closed loop, {mode} actions: {wins}/{args.episodes}")
 
 
 if __name__ == "__main__":

@@ -14,12 +14,11 @@ and sampled closed-loop success on the same fresh episodes (seeds no run uses):
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import tempfile
 import time
 
 import torch
-from checkpoint_probe import PROBE_SEED, cloning_accuracy, success
+from checkpoint_probe import PROBE_SEED, cloning_accuracy, greedy_and_sampled
 
 import needlebench  # noqa: F401
 from needlebench.agents.base import demo_seed, make_agent, parse_set
@@ -51,10 +50,7 @@ def main() -> None:
                               sets=True)
     burst = [agent.update(Replay(), demos) for _ in range(agent.cfg.pretrain_updates)]
     exact, in_set, n = cloning_accuracy(agent, fresh)
-    wins = {}
-    for sample in (False, True):  # the same fresh episodes, greedy then sampled as in training
-        agent.cfg = dataclasses.replace(agent.cfg, eval_sample=sample)
-        wins["sampled" if sample else "greedy"] = success(agent, make_env, args.episodes)
+    wins = greedy_and_sampled(agent, make_env, args.episodes)
     print(f"{args.preset} {' '.join(args.set)}: {agent.cfg.pretrain_updates} updates on "
           f"{len(demos)} demo steps, bc_loss {burst[-1].get('bc_loss', float('nan')):.3f}; "
           f"{n} fresh decisions: exact {exact:.3f}, in the tie set {in_set:.3f}; closed loop: "
