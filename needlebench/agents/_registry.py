@@ -101,3 +101,32 @@ def _ppo_presets() -> tuple[str, ...]:
 
 register("ppo", AgentSpec(_ppo("ppo", "dsa"), _ppo_presets(), _ppo_fields))
 register("ppo-state", AgentSpec(_ppo("ppo-state", "state"), _ppo_presets(), _ppo_fields))
+
+
+def _cloning_fields(preset: str, name: str = "bc") -> dict[str, Any]:
+    from .cloning.config import PRESETS, VARIANTS
+
+    fields = PRESETS[preset].replace(**VARIANTS[name]).to_dict()
+    fields.pop("preset")
+    return fields
+
+
+def _cloner(name: str):
+    def build(seed: int = 0, preset: str | None = None, device: str | None = None,
+              overrides: dict[str, Any] | None = None):
+        from .cloning.agent import Cloner
+        from .cloning.config import PRESETS, VARIANTS
+
+        preset = preset or "cpu"
+        changes = typed_overrides(name, _cloning_fields(preset, name), overrides)
+        agent = Cloner(PRESETS[preset].replace(**{**VARIANTS[name], **changes}), name=name,
+                       seed=seed, device=device)
+        agent.overrides = changes
+        return agent
+    return build
+
+
+for _name in ("bc", "dagger"):
+    register(_name, AgentSpec(_cloner(_name), ("cpu", "smoke", "tiny"),
+                              lambda preset, _n=_name: _cloning_fields(preset, _n),
+                              family="cloning"))

@@ -33,6 +33,17 @@ class Callback(Protocol):
     def __call__(self, env_steps: int, scalars: Mapping[str, float] | None = None) -> object: ...
 
 
+#: What a row learns from (``Agent.supervision``), as every leaderboard table shows it.
+SUPERVISION = {
+    "none": "nothing (a floor)",
+    "reward": "the task's reward only",
+    "reward+demos": "the reward and the protocol's demonstrations",
+    "demos": "the protocol's demonstrations only",
+    "expert": "demonstrations, then the demonstrator's label at every state it visits",
+    "privileged": "the simulator's state",
+}
+
+
 class Agent(ABC):
     name: str = "agent"
     obs_mode: str = "state"
@@ -63,6 +74,12 @@ class Agent(ABC):
                              f"overrides {record.get('overrides') or {}}")
         agent.load(directory)
         return agent
+
+    @property
+    def supervision(self) -> str:
+        """What the agent learns from: a key of :data:`SUPERVISION` (``privileged`` for any
+        agent acting on the simulator's state)."""
+        return "privileged" if self.obs_mode == "state" else "none"
 
     def added_fields(self) -> dict:
         """Config fields added after some checkpoints were saved, each with the value that does

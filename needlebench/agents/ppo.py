@@ -45,6 +45,10 @@ class PPOAgent(Agent):
         return {"policy": self._policy_name, **self.params}
 
     @property
+    def supervision(self) -> str:
+        return "privileged" if self.obs_mode == "state" else "reward"
+
+    @property
     def _policy_name(self) -> str:
         return "CnnPolicy" if self.obs_mode == "dsa" else "MlpPolicy"
 

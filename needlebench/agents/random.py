@@ -15,6 +15,7 @@ from .base import Agent
 class RandomAgent(Agent):
     name = "random"
     obs_mode = "state"
+    supervision = "none"
 
     def __init__(self, seed: int = 0) -> None:
         super().__init__(seed)

@@ -64,6 +64,10 @@ class Dreamer(Agent):
     def config(self) -> dict:
         return self.cfg.to_dict()
 
+    @property
+    def supervision(self) -> str:
+        return "reward+demos" if self.cfg.demos else "reward"
+
     def added_fields(self) -> dict:
         return dict(ADDED_FIELDS)
 

@@ -1,0 +1,82 @@
+"""What behaviour cloning reaches on N demonstration steps, against updates: cloning accuracy on
+fresh demonstrations and greedy closed-loop success on fresh episodes (probe seeds, which no
+run uses), for one ``bc`` configuration.
+
+    python benchmarks/cloning_probe.py --demo-steps 8000 --updates 1000,3000 --episodes 30 \
+        --set frames=1
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from needlebench.agents.base import demo_seed, make_agent, parse_set
+from needlebench.agents.cloning.data import Labelled, labelled_episode
+from needlebench.agents.scripted import ScriptedAgent
+from needlebench.protocols.runner import env_factory, evaluate
+
+PROBE_SEED = 3 * 10**12  # no training, demonstration or evaluation episode uses these
+
+
+def collect(env, steps: int, seed: int) -> Labelled:
+    data, expert, k = Labelled(), ScriptedAgent(env), 0
+    while len(data) < steps:
+        labelled_episode(env, expert, data, seed + k)
+        k += 1
+    return data
+
+
+def accuracy(agent, data: Labelled) -> float:
+    a = data.arrays()
+    index = np.arange(len(data))
+    batch = {"obs": a["obs"][data.history(index, agent.cfg.frames)], "prev": a["prev"],
+             "label": a["label"], "good": a["good"]}
+    with torch.no_grad():
+        obs = torch.as_tensor(batch["obs"])
+        logits = agent.net(obs, agent._extra(obs, torch.as_tensor(batch["prev"])))
+    return float((logits.argmax(-1).numpy() == batch["label"]).mean())
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="NeedlePick-Standard-v0")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--demo-steps", type=int, default=8000)
+    p.add_argument("--updates", default="3000", help="comma-separated totals to report at")
+    p.add_argument("--episodes", type=int, default=30)
+    p.add_argument("--cache", type=Path, default=None, help="reuse demonstrations saved here")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    agent = make_agent("bc", seed=args.seed, preset=args.preset, overrides=parse_set(args.set))
+    env = env_factory(args.task, agent)()
+    t0 = time.perf_counter()
+    if args.cache is not None and args.cache.exists():
+        agent.data = Labelled.load(args.cache)
+    else:
+        agent.data = collect(env, args.demo_steps, demo_seed(args.seed))
+        if args.cache is not None:
+            agent.data.save(args.cache)
+    fresh = collect(env, 1500, PROBE_SEED + 10**6)
+    print(f"{len(agent.data)} demonstration steps ({time.perf_counter() - t0:.0f} s); "
+          f"config {dict(parse_set(args.set))}", flush=True)
+    seeds = [PROBE_SEED + k for k in range(args.episodes)]
+    done = 0
+    for total in (int(u) for u in args.updates.split(",")):
+        t0 = time.perf_counter()
+        loss = agent.fit(total - done)  # one cosine schedule per stage
+        fit_s, n, done = time.perf_counter() - t0, total - done, total
+        wins = sum(e["success"] for e in evaluate(agent, env, seeds))
+        print(f"updates {total}: loss {loss:.3f}, accuracy train {accuracy(agent, agent.data):.3f} "
+              f"fresh {accuracy(agent, fresh):.3f}, success {wins}/{len(seeds)} "
+              f"({fit_s / max(1, n):.3f} s/update)", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""BC / DAgger hyperparameters and presets (every field settable with ``--set``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class CloningConfig:
+    # Observation: the DSA image (DreamerfD's, with its Virtual Clutch) or the privileged state.
+    obs: str = "dsa"
+    h_clutch: int = 6
+    frames: int = 1  # images stacked, newest first (1: the single image, as DreamerfD's input)
+    prev_action: bool = False  # the previous executed action (one-hot, idle included) as input
+    # Network: a 4-layer stride-2 CNN (depth, 2·depth, 4·depth, 8·depth), then an MLP.
+    depth: int = 16
+    hidden: int = 256
+    # Optimisation: cross-entropy on the demonstrator's own action (``bc_set``: −log Σ π(a)
+    # over its equally good actions instead; not the default, see the README).
+    lr: float = 1e-3
+    weight_decay: float = 1e-5
+    batch: int = 64
+    shift: int = 4  # random-shift augmentation, ± pixels (DrQ); 0 turns it off
+    bc_updates: int = 3000  # updates on the demonstrations before the first step
+    bc_set: bool = False
+    # DAgger (Ross, Gordon and Bagnell 2011): every ``chunk`` policy steps, label the states
+    # visited with the demonstrator's action, aggregate, and make ``round_updates`` updates on
+    # the whole aggregate. Round i (from 1) executes the demonstrator's action with probability
+    # ``beta · beta_decay ** (i − 1)``, else the policy's greedy one.
+    dagger: bool = False
+    chunk: int = 2000
+    round_updates: int = 1500
+    beta: float = 0.5
+    beta_decay: float = 0.5
+    preset: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if self.obs not in ("dsa", "state"):
+            raise ValueError(f"obs must be 'dsa' or 'state', got {self.obs!r}")
+        for name in ("frames", "depth", "hidden", "batch", "chunk"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)!r}")
+        for name in ("h_clutch", "shift", "bc_updates", "round_updates"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.lr) and 0 < self.lr < 1):
+            raise ValueError(f"lr must lie in (0, 1), got {self.lr!r}")
+        if not (math.isfinite(self.weight_decay) and self.weight_decay >= 0):
+            raise ValueError(f"weight_decay must be finite and non-negative, got "
+                             f"{self.weight_decay!r}")
+        for name in ("beta", "beta_decay"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+
+    def replace(self, **changes) -> "CloningConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def beta_at(self, round_: int) -> float:
+        """The demonstrator's share of the actions in DAgger round ``round_`` (from 1)."""
+        return self.beta * self.beta_decay ** (round_ - 1)
+
+
+PRESETS: dict[str, CloningConfig] = {
+    # The 2-core CPU default (quick-train).
+    "cpu": CloningConfig(),
+    # `needlebench run --protocol smoke`: the pipeline end to end in well under a minute.
+    "smoke": CloningConfig(depth=8, hidden=64, bc_updates=100, chunk=100, round_updates=50,
+                           preset="smoke"),
+    # Tests: milliseconds per update.
+    "tiny": CloningConfig(depth=4, hidden=16, batch=8, bc_updates=4, chunk=20,
+                          round_updates=3, preset="tiny"),
+}
+
+#: Variants by agent name: overlays on a preset.
+VARIANTS: dict[str, dict] = {"bc": {}, "dagger": {"dagger": True}}

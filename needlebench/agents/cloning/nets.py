@@ -1,0 +1,58 @@
+"""The cloners' policy network and random-shift augmentation."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from ...tasks.needle_pick import N_ACTIONS, STATE_FIELDS
+from .config import CloningConfig
+
+IMAGE_SHAPE = (64, 64, 3)
+N_SCALARS = 5  # jaw closed, one-hot FSM state (read from the DSA image's scalar rows)
+N_PREV = N_ACTIONS + 1  # the previous executed action, idle included
+STATE_DIM = len(STATE_FIELDS)
+_LOW, _HIGH = torch.tensor(list(STATE_FIELDS.values()), dtype=torch.float32).T
+
+
+class PolicyNet(nn.Module):
+    """Logits over the 9 actions from ``frames`` observations (newest first) and the extras
+    (the DSA image's scalars, the previous action)."""
+
+    def __init__(self, cfg: CloningConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        extra = (N_PREV if cfg.prev_action else 0)
+        if cfg.obs == "dsa":
+            d, c = cfg.depth, 3 * cfg.frames
+            self.encoder = nn.Sequential(
+                nn.Conv2d(c, d, 4, 2), nn.ReLU(), nn.Conv2d(d, 2 * d, 4, 2), nn.ReLU(),
+                nn.Conv2d(2 * d, 4 * d, 4, 2), nn.ReLU(), nn.Conv2d(4 * d, 8 * d, 4, 2), nn.ReLU(),
+                nn.Flatten())
+            features, extra = 8 * d * 2 * 2, extra + N_SCALARS
+        else:
+            self.encoder = nn.Flatten()
+            features = STATE_DIM * cfg.frames
+        self.head = nn.Sequential(nn.Linear(features + extra, cfg.hidden), nn.ReLU(),
+                                  nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(),
+                                  nn.Linear(cfg.hidden, N_ACTIONS))
+
+    def forward(self, obs: torch.Tensor, extra: torch.Tensor) -> torch.Tensor:
+        """``obs``: uint8 images (B, frames, 64, 64, 3) or states (B, frames, 17)."""
+        if self.cfg.obs == "dsa":
+            x = obs.permute(0, 1, 4, 2, 3).flatten(1, 2).float() / 255.0 - 0.5
+        else:
+            x = 2 * (obs.float() - _LOW.to(obs.device)) / (_HIGH - _LOW).to(obs.device) - 1
+        return self.head(torch.cat([self.encoder(x), extra], dim=-1))
+
+
+def random_shift(images: np.ndarray, pad: int, rng: np.random.Generator) -> np.ndarray:
+    """DrQ's augmentation: pad by replicating edges, crop back at a random offset per sample
+    (the same for all of a sample's frames). ``images``: (B, frames, H, W, C) uint8."""
+    if pad == 0:
+        return images
+    b, _, h, w, _ = images.shape
+    padded = np.pad(images, ((0, 0), (0, 0), (pad, pad), (pad, pad), (0, 0)), mode="edge")
+    dx, dy = rng.integers(0, 2 * pad + 1, size=(2, b))
+    return np.stack([padded[i, :, dy[i]:dy[i] + h, dx[i]:dx[i] + w] for i in range(b)])

@@ -1,0 +1,119 @@
+"""The cloners (``bc``, ``dagger``): runs through the protocol runner, DAgger's labels, resume,
+``--set`` on the variant's own field, augmentation."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from needlebench.agents.base import Agent, make_agent, training_seed
+from needlebench.agents.cloning.nets import random_shift
+from needlebench.agents.scripted import ScriptedAgent
+from needlebench.protocols.runner import train
+from needlebench.protocols.specs import PROTOCOLS, Protocol
+from needlebench.tasks.needle_pick import IDLE
+from needlebench.tasks.wrappers import VirtualClutch
+
+TINY = Protocol("test-cloning", "test-sized", train_steps=60, eval_every=20, eval_episodes=2,
+                demo_steps=60)
+TASK = "NeedlePick-Standard-v0"
+
+
+@pytest.fixture(autouse=True)
+def tiny_protocol(monkeypatch):
+    monkeypatch.setitem(PROTOCOLS, TINY.id, TINY)
+
+
+def _results(path):
+    return json.loads(path.read_text())
+
+
+@pytest.mark.parametrize("name, supervision", [("bc", "demos"), ("dagger", "expert")])
+def test_cloners_run_through_the_runner_and_rebuild_from_their_checkpoint(tmp_path, name,
+                                                                          supervision):
+    data = _results(train(name, TASK, TINY, 0, tmp_path, preset="tiny", progress=False))
+    assert [e["step"] for e in data["evaluations"]] == [20, 40, 60]
+    assert data["agent"]["supervision"] == supervision
+    checkpoint = tmp_path / f"{name}-{TASK}-{TINY.id}-s0" / "checkpoint"
+    agent = Agent.from_checkpoint(checkpoint)
+    assert agent.name == name and agent.cfg.dagger == (name == "dagger")
+    assert agent.progress["updates"] == 4 + (3 * 3 if name == "dagger" else 0)
+
+
+def test_dagger_labels_are_the_demonstrators_at_the_states_it_visited(tmp_path):
+    """Re-simulate every DAgger episode from its seed and executed actions: each stored image
+    is the state's, and each label is what the demonstrator does there."""
+    agent = make_agent("dagger", preset="tiny")
+    steps = []
+    agent.train(lambda: VirtualClutch(gym.make(TASK, obs_mode="dsa"), agent.h_clutch), 40,
+                lambda t, s=None: steps.append(t), tmp_path, demo_steps=30)
+    assert steps == list(range(1, 41))
+    a = agent.data.arrays()
+    starts = list(np.flatnonzero(a["first"])) + [len(agent.data)]
+    n_demo = next(i for i, s in enumerate(starts) if s >= 30)  # DAgger's episodes follow
+    env = VirtualClutch(gym.make(TASK, obs_mode="dsa"), agent.h_clutch)
+    expert, checked = ScriptedAgent(env), 0
+    for k, (begin, end) in enumerate(zip(starts[n_demo:-1], starts[n_demo + 1:])):
+        obs, _ = env.reset(seed=training_seed(0, k))
+        for i in range(begin, end):
+            assert np.array_equal(obs, a["obs"][i])
+            assert a["label"][i] == expert.act()
+            checked += 1
+            if i + 1 < end:
+                executed = a["prev"][i + 1]
+                obs, *_ = env.step(a["label"][i] if executed == IDLE else executed)
+    env.close()
+    assert checked == 40 and len(agent.data) - starts[n_demo] == 40
+
+
+@pytest.mark.parametrize("name", ["bc", "dagger"])
+def test_a_cloner_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, monkeypatch,
+                                                                       name):
+    whole = _results(train(name, TASK, TINY, 0, tmp_path / "whole", preset="tiny",
+                           progress=False))["evaluations"]
+    cls = type(make_agent(name, preset="tiny"))
+    plain = cls.train
+
+    def killed(self, make_env, steps, callback, run_dir, start_step=0, demo_steps=0):
+        def cb(step, scalars=None):
+            if step == 41:  # just after the mark at 40 was checkpointed
+                raise KeyboardInterrupt
+            return callback(step, scalars)
+        return plain(self, make_env, steps, cb, run_dir, start_step, demo_steps)
+
+    monkeypatch.setattr(cls, "train", killed)
+    with pytest.raises(SystemExit, match="checkpoint at step 40"):
+        train(name, TASK, TINY, 0, tmp_path / "split", preset="tiny", progress=False)
+    monkeypatch.setattr(cls, "train", plain)
+    resumed = _results(train(name, TASK, TINY, 0, tmp_path / "split", preset="tiny",
+                             progress=False))["evaluations"]
+    assert resumed == whole
+
+
+@pytest.mark.parametrize("name, key, text, value", [
+    ("dagger", "dagger", "false", False),  # the variant's own field, set back
+    ("bc", "dagger", "true", True),
+    ("bc", "obs", "state", "state"),
+    ("dagger", "beta", "0.25", 0.25),
+])
+def test_set_applies_to_the_variant_and_is_recorded(name, key, text, value):
+    agent = make_agent(name, preset="tiny", overrides={key: text})
+    assert getattr(agent.cfg, key) == value and agent.overrides == {key: value}
+
+
+def test_the_state_cloner_is_privileged_and_a_variant_default_is_no_override():
+    assert make_agent("bc", preset="tiny", overrides={"obs": "state"}).supervision == "privileged"
+    assert make_agent("dagger", preset="tiny", overrides={"dagger": "true"}).overrides == {}
+
+
+def test_random_shift_crops_the_edge_padded_frames_at_one_offset_per_sample():
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 255, (5, 2, 8, 8, 3), dtype=np.uint8)
+    assert random_shift(images, 0, rng) is images
+    out = random_shift(images, 2, rng)
+    padded = np.pad(images, ((0, 0), (0, 0), (2, 2), (2, 2), (0, 0)), mode="edge")
+    for i in range(5):
+        crops = [(dy, dx) for dy in range(5) for dx in range(5)
+                 if np.array_equal(padded[i, :, dy:dy + 8, dx:dx + 8], out[i])]
+        assert crops  # both frames of the sample share one offset
