@@ -145,7 +145,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from .render import render_episode
+    from .render import render_checkpoint, render_episode
 
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".png"):
@@ -154,7 +154,12 @@ def _render(args: argparse.Namespace) -> int:
         return _fail(f"render: {str(out.parent)!r} is not a directory")
     if args.size > 2048:
         return _fail(f"render: --size must be at most 2048, got {args.size}")
-    print(render_episode(args.task, out, seed=args.seed, size=args.size, obs_mode=args.obs_mode))
+    if args.checkpoint is not None:
+        print(render_checkpoint(args.checkpoint, out, seed=args.seed, size=args.size,
+                                task=args.task))
+        return 0
+    print(render_episode(args.task or "NeedlePick-Standard-v0", out, seed=args.seed or 0,
+                         size=args.size, obs_mode=args.obs_mode))
     return 0
 
 
@@ -214,10 +219,16 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("files", nargs="+")
     v.set_defaults(func=_validate)
 
-    g = sub.add_parser("render", help="render a scripted-demonstrator episode to GIF or PNG")
-    g.add_argument("--task", default="NeedlePick-Standard-v0")
+    g = sub.add_parser("render", help="render an episode to GIF or PNG: the scripted "
+                       "demonstrator's, or a trained agent's with --checkpoint")
+    g.add_argument("--checkpoint", default=None,
+                   help="a trained agent's checkpoint: its greedy evaluation episode, the camera "
+                        "beside its image input, the action on every frame")
+    g.add_argument("--task", default=None,
+                   help="default: NeedlePick-Standard-v0, or the checkpoint's training task")
     g.add_argument("--out", default="episode.gif", help="a .gif (animation) or .png (key frames)")
-    g.add_argument("--seed", type=_count(0), default=0)
+    g.add_argument("--seed", type=_count(0), default=None,
+                   help="default: 0, or the checkpoint's first evaluation episode")
     g.add_argument("--size", type=_count(16), default=320, help="frame size in pixels")
     g.add_argument("--obs-mode", choices=["rgb", "dsa"], default="rgb",
                    help="rgb: the camera; dsa: RGB, depth and the three DSA channels side by side")

@@ -1,4 +1,5 @@
-"""Render a scripted-demonstrator episode so a person can look at the scene."""
+"""Render an episode so a person can look at it: the scripted demonstrator's, or an evaluation
+episode of any trained agent from its checkpoint."""
 
 from __future__ import annotations
 
@@ -7,11 +8,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from PIL import Image
+from PIL import Image, ImageDraw
 
 from .agents.scripted import ScriptedAgent
 from .atomic import atomic_path
 from .tasks import dsa
+from .tasks.needle_pick import ACTION_NAMES
 
 PANELS = {"rgb": "camera RGB", "dsa": "RGB | depth | DSA channels 0, 1, 2"}
 
@@ -59,7 +61,22 @@ def render_episode(task: str, out: str | os.PathLike, seed: int = 0, size: int =
         steps += 1
         done = terminated or truncated
     env.close()
-    out = Path(out)
+    # DSA panels are wide: key frames stack down; camera frames side by side.
+    _save(frames, Path(out), stack=0 if obs_mode == "dsa" else 1)
+    result = "success" if info.get("is_success") else "failure"
+    return f"{task} seed {seed}: {result} in {steps} steps -> {out}"
+
+
+def _label(frame: np.ndarray, text: str) -> np.ndarray:
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    draw.rectangle((0, 0, 8 + 7 * len(text), 16), fill=(0, 0, 0))
+    draw.text((4, 2), text, fill=(255, 255, 255))
+    return np.asarray(image)
+
+
+def _save(frames: list[np.ndarray], out: Path, stack: int = 0) -> None:
+    """Every frame as a GIF, or four key frames stacked along ``stack`` as a PNG."""
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".gif":
             images = [Image.fromarray(f) for f in frames] + [Image.fromarray(frames[-1])] * 5
@@ -67,8 +84,46 @@ def render_episode(task: str, out: str | os.PathLike, seed: int = 0, size: int =
                            duration=100, loop=0, optimize=True)
         else:
             keys = np.linspace(0, len(frames) - 1, 4).round().astype(int)
-            stack = 0 if obs_mode == "dsa" else 1  # DSA panels are wide: stack key frames down
             Image.fromarray(np.concatenate([frames[k] for k in keys], axis=stack)).save(
                 tmp, format="PNG")
+
+
+def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
+                      seed: int | None = None, size: int = 320, task: str | None = None) -> str:
+    """A GIF (every step) or PNG (four key frames) of one greedy episode of a trained agent:
+    the camera frame beside the agent's image input (the three DSA channels), the action taken
+    on each frame. ``seed``: the first evaluation episode of its run by default; ``task``: its
+    training task by default."""
+    from .agents.base import Agent, read_run_record
+    from .protocols.specs import get_protocol
+    from .tasks.wrappers import VirtualClutch
+
+    record = read_run_record(checkpoint)
+    agent = Agent.from_checkpoint(checkpoint)
+    task = task or record["task"]
+    seed = get_protocol(record["protocol"]).eval_seeds(record["seed"])[0] if seed is None else seed
+    env = gym.make(task, obs_mode=agent.obs_mode, render_mode="rgb_array")
+    env = VirtualClutch(env, agent.h_clutch) if agent.h_clutch else env
+    agent.bind(env)
+    agent.reset()
+    obs, _ = env.reset(seed=seed)
+    frames, done, info, t = [], False, {}, 0
+
+    def frame(obs, text: str) -> np.ndarray:
+        camera = np.asarray(Image.fromarray(env.render()).resize((size, size), Image.BILINEAR))
+        image = obs.get("image") if isinstance(obs, dict) else obs
+        parts = [camera]
+        if isinstance(image, np.ndarray) and image.shape == (dsa.OUT, dsa.OUT, 3):
+            parts += [_gray(image[..., c], size) for c in range(3)]
+        return _label(np.concatenate(parts, axis=1), text)
+
+    while not done:
+        action = agent.act(obs)
+        frames.append(frame(obs, f"step {t}: {ACTION_NAMES[action]}"))
+        obs, _, terminated, truncated, info = env.step(action)
+        done, t = terminated or truncated, t + 1
     result = "success" if info.get("is_success") else "failure"
-    return f"{task} seed {seed}: {result} in {steps} steps -> {out}"
+    frames.append(frame(obs, f"step {t}: {result}"))
+    env.close()
+    _save(frames, Path(out))
+    return f"{agent.name} on {task} seed {seed}: {result} in {t} steps -> {out}"

@@ -107,8 +107,9 @@ def test_episode_independent_outcomes_may_repeat(tmp_path):
     assert subs.validate(d) == []
     pages.build(d)
     rows = (d / "README.md").read_text().splitlines()
-    assert any(r.startswith("| stuck | default |") and "2 seeds" in r for r in rows)
-    assert any(r.startswith("| scripted | default |") and "3 seeds" in r for r in rows)
+    assert any(r.startswith("| unknown | stuck | default |") and "2 seeds" in r for r in rows)
+    assert any(r.startswith("| privileged | scripted | default |") and "3 seeds" in r
+               for r in rows)
 
 
 # ---- 2. every integer bounded --------------------------------------------------------------
@@ -194,8 +195,9 @@ def test_reported_rows_come_from_the_paper_only(tmp_path):
     pages.build(d)
     md = (d / "README.md").read_text()
     marked = [line for line in md.splitlines() if reported.MARKER in line]
-    assert len(marked) == 5  # three training rows (one the authors' curve), transfer, robustness
-    assert (d / "index.html").read_text().count("<tr class=paper>") == 5
+    # three training rows (one the authors' curve), paper- and family-transfer, robustness
+    assert len(marked) == 6
+    assert (d / "index.html").read_text().count("<tr class=paper>") == 6
 
 
 @pytest.mark.parametrize("created", ["yesterday", "2024-02-30T00:00:00Z", "1970-01-01T00:00:00Z",
@@ -259,14 +261,14 @@ def test_overrides_are_their_own_row(tmp_path):
     assert subs.validate(d) == []
     pages.build(d)
     rows = (d / "README.md").read_text().splitlines()
-    plain = next(r for r in rows if r.startswith("| dreamerfd | small | quick-train"))
+    plain = next(r for r in rows if r.startswith("| reward+demos | dreamerfd | small | quick"))
     changed = next(r for r in rows if r.startswith(
-        "| dreamerfd | small; batch=16; bc=true; lr=0.0002; obs=mixed | quick-train"))
+        "| reward+demos | dreamerfd | small; batch=16; bc=true; lr=0.0002; obs=mixed | quick"))
     assert "reference" in plain and "1 seed" in plain  # the reference has no overrides
     assert "2 seeds" in changed and "(2 vs 1 seeds)" in changed
-    group = subs.load_submissions(d)[0][-1].group
+    group = subs.load_submissions(d)[0][-1].group  # the legend (SVG text is paths)
     assert figures._label(group, 2) == ("dreamerfd (small; batch=16; bc=true; lr=0.0002; "
-                                        "obs=mixed), 2 seeds")  # the legend (SVG text is paths)
+                                        "obs=mixed) [reward+demos], 2 seeds")
 
 
 @pytest.mark.parametrize("overrides", [{"bad key": 1}, {"k": [1]}, {"k": {"a": 1}},

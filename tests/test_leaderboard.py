@@ -67,11 +67,12 @@ def fill(d: Path, tmp: Path, runs: list[dict]) -> None:
 
 FULL = ([make_results("dreamerfd", seed=s, level=0.6 + 0.1 * s) for s in range(3)]
         + [make_results("ppo", seed=s, level=0.3 + 0.2 * s) for s in range(2)]
-        + [make_results("scripted", level=1.0)]
+        + [make_results("scripted", level=1.0), make_results("dagger", level=0.9)]
         + [make_results("dreamerfd", "paper-transfer", seed=s, level=0.7 + 0.1 * s)
            for s in range(2)]
         + [make_results("ppo", "paper-transfer", level=0.5)]
-        + [make_results("dreamerfd", "paper-robustness", level=0.8)])
+        + [make_results("dreamerfd", "paper-robustness", level=0.8)]
+        + [make_results("bc", "family-transfer", level=0.6)])
 
 
 @pytest.fixture(scope="module")
@@ -178,6 +179,8 @@ REJECTIONS = {
     "backslash in preset": (_set("agent.preset", "a\\b"), "does not match"),
     "control character": (_set("agent.name", "bad\x1b[31mname"), "does not match"),
     "long name": (_set("agent.name", "x" * 65), "too long"),
+    "contradicting supervision": (_set("agent.supervision", "privileged"), "contradicts"),
+    "unknown supervision": (_set("agent.supervision", "teacher"), "agent/supervision"),
 }
 
 
@@ -269,25 +272,56 @@ def _sections(md: str) -> dict[str, list[str]]:
 def test_tables_mark_seeds_paper_and_reference(full):
     md = (full / "README.md").read_text()
     html = (full / "index.html").read_text()
-    train, transfer, robust = _sections(md).values()
-    scripted, dreamer, ppo = (next(r for r in train if r.startswith(f"| {a} "))
+    train, transfer, family, robust = _sections(md).values()
+    scripted, dreamer, ppo = (next(r for r in train if f" | {a} | " in r)
                               for a in ("scripted", "dreamerfd", "ppo"))
     assert "1 seed" in scripted and "Wilson" in scripted and "[" in scripted
     assert "3 seeds" in dreamer and "1 seed" not in dreamer and "reference" in dreamer
     assert "2 seeds" in ppo and "(2 vs 3 seeds)" in ppo
-    ppo_transfer = next(r for r in transfer if r.startswith("| ppo "))
+    ppo_transfer = next(r for r in transfer if r.startswith("| reward | ppo "))
     assert ppo_transfer.count("1 seed") == 6 and "(1 vs 2 seeds)" in ppo_transfer
     assert "reference" in robust[1] and robust[1].count("1 seed") == 4
     paper = "DreamerfD (paper, reported, not reproduced here)"
-    assert all(any(paper in r for r in rows) for rows in (train, transfer, robust))
+    assert all(any(paper in r for r in rows) for rows in (train, transfer, family, robust))
     assert "DreamerV2 (paper, reported, not reproduced here)" in md
     assert "0.84" in transfer[-1] and "0.78" in robust[-1] and "≈ 0 at 140k steps" in md
     assert "class=paper" in html
     for name in ("curves--quick-train--NeedlePick-Standard-v0.svg", "paper-transfer.svg",
-                 "paper-robustness.svg"):
+                 "family-transfer.svg", "paper-robustness.svg"):
         assert (full / "figures" / name).is_file() and f"figures/{name}" in md
         assert f'src="figures/{name}"' in html
     assert "screenshot.png" in md
+
+
+def _cells(row: str) -> list[str]:
+    return [c.strip() for c in row.strip("|").split(" | ")]
+
+
+def test_every_table_has_a_supervision_column_and_groups_rows_by_it(full):
+    md, html = (full / "README.md").read_text(), (full / "index.html").read_text()
+    sections = list(_sections(md).values())
+    assert len(sections) == 4 and all(_cells(rows[0])[:3] == ["supervision", "agent", "preset"]
+                                      for rows in sections)
+    assert html.count('<th title="click to sort">supervision</th>') == 4
+    train, _, family, _ = sections
+    quick = [_cells(r)[:2] for r in train[1:] if "| quick-train |" in r and "paper" not in r]
+    assert quick == [["reward", "ppo"], ["reward+demos", "dreamerfd"], ["expert", "dagger"],
+                     ["privileged", "scripted"]]  # LABELS order, whatever the agents' names
+    assert _cells(family[1])[:2] == ["demos", "bc"]  # an old file: supervision by the rule
+    assert _cells(family[-1])[0] == "reward+demos" and "paper" in family[-1]
+    assert "| Heldout-Straight |" in family[0] and len(_cells(family[0])) == 3 + 2 + 10 + 2
+    assert '<td data-sort="4.0">expert</td>' in html  # the sort follows LABELS too
+
+
+def test_recorded_supervision_is_shown_and_unknown_agents_sort_last(tmp_path):
+    mine = make_results("sac", level=0.2)
+    mine["agent"]["supervision"] = "reward"  # no rule for "sac": the recorded label stands
+    records = [subs.Record(f"{i}.json", d) for i, d in enumerate(
+        [mine, make_results("mystery", level=0.3), make_results("random", level=0.0)])]
+    assert [r.group.supervision for r in records] == ["reward", "unknown", "none"]
+    train = _sections(pages.render(records)["README.md"].decode())["Training"]
+    runs = [_cells(r)[:2] for r in train[1:] if "paper" not in r]
+    assert runs == [["none", "random"], ["reward", "sac"], ["unknown", "mystery"]]
 
 
 def test_missing_figures_are_said(tmp_path):
@@ -296,7 +330,8 @@ def test_missing_figures_are_said(tmp_path):
     pages.build(d)
     md = (d / "README.md").read_text()
     assert "No paper-transfer submissions yet" in md and "No paper-robustness" in md
-    assert "| ppo | default | quick-train |" in md and "| — | — |" in md  # no dreamerfd: —
+    assert "No family-transfer submissions yet" in md
+    assert "| reward | ppo | default | quick-train |" in md and "| — | — |" in md  # no dreamerfd
     # paper-train has no submission: its figure shows the authors' curve alone.
     assert sorted(p.name for p in (d / "figures").iterdir()) == [
         "curves--paper-train--NeedlePick-Standard-v0.svg",
@@ -386,8 +421,9 @@ def test_browser_renders_tables_and_figures(full, tmp_path):
     if browser.chromium() is None:
         pytest.skip("chromium is not installed")
     dom = browser.dump_dom(full / "index.html")
-    assert dom.count("<tr") == (1 + 3 + 3) + (1 + 2 + 1) + (1 + 1 + 1)  # head, runs, paper
-    assert dom.count("<img") == 4 and "dreamerfd" in dom
+    # head, runs, paper: training, paper-transfer, family-transfer, paper-robustness
+    assert dom.count("<tr") == (1 + 4 + 3) + (1 + 2 + 1) + (1 + 1 + 1) + (1 + 1 + 1)
+    assert dom.count("<img") == 5 and "dreamerfd" in dom
     png = browser.screenshot(full / "index.html", tmp_path / "shot.png")
     head = png.read_bytes()[:24]
     assert head[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", head[16:24]) == (1200, 1600)

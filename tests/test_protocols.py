@@ -145,6 +145,49 @@ def test_each_corruption_is_named(good_file, kind):
     assert found and any(words.lower() in line.lower() for line in found), found
 
 
+def test_results_record_supervision(good_file):
+    assert good_file["agent"]["supervision"] == "none"  # the runner writes agent.supervision
+    old = _corrupt(good_file, lambda d: d["agent"].pop("supervision"))
+    assert results.problems(old) == [] and results.supervision(old["agent"]) == "none"
+    lie = _corrupt(good_file, lambda d: d["agent"].update(supervision="expert"))
+    assert results.problems(lie) == ["agent.supervision 'expert' contradicts agent 'random', "
+                                     "whose supervision is 'none'"]
+    bogus = _corrupt(good_file, lambda d: d["agent"].update(supervision="teacher"))
+    assert any(p.startswith("schema: agent/supervision") for p in results.problems(bogus))
+
+
+@pytest.mark.parametrize("name, config, label", [
+    ("random", {}, "none"), ("scripted", {}, "privileged"), ("ppo", {}, "reward"),
+    ("ppo-state", {}, "privileged"), ("dreamerv2", {"demos": False}, "reward"),
+    ("dreamerfd", {"demos": True}, "reward+demos"), ("dreamerfd-no-dsa", {}, "reward+demos"),
+    ("dreamerfd", {"demos": False}, "reward"), ("bc", {"obs": "dsa"}, "demos"),
+    ("bc", {"obs": "state"}, "privileged"), ("dagger", {"obs": "mixed"}, "expert"),
+    ("dagger", {"obs": "state"}, "privileged"), ("sac", {}, "unknown"),
+])
+def test_supervision_of_files_without_it(name, config, label):
+    assert results.supervision({"name": name, "config": config}) == label
+
+
+def test_the_rule_is_what_every_agent_reports():
+    from needlebench.agents.base import SUPERVISION, agent_specs, make_agent
+    from needlebench.protocols.supervision import LABELS, expected
+
+    assert LABELS == tuple(SUPERVISION)
+    assert results.schema()["properties"]["agent"]["properties"]["supervision"]["enum"] == \
+        list(LABELS)
+    for name, spec in agent_specs().items():
+        preset = "tiny" if "tiny" in spec.presets else None
+        fields = spec.fields(preset) if spec.fields else {}
+        variants = [{}] + [{k: v} for k, v in (("obs", "state"), ("demos", False),
+                                               ("dagger", "dagger" not in name)) if k in fields]
+        for overrides in variants:
+            try:
+                agent = make_agent(name, preset=preset, overrides=overrides or None)
+            except ValueError:  # e.g. Dreamer refuses obs=state
+                continue
+            assert expected(name, agent.config()) == agent.supervision, (name, overrides)
+
+
 def test_write_is_atomic(tmp_path):
     path = tmp_path / "r.json"
     with pytest.raises(ValueError):

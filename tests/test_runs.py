@@ -284,3 +284,24 @@ def test_a_checkpoint_saved_before_a_field_existed_still_loads(tmp_path):
     drop("bc_skip")
     with pytest.raises(ValueError, match="config"):
         Agent.from_checkpoint(tmp_path)
+
+
+# Per agent name: a field (the one its variant changes, where it is a variant) set with --set.
+SET_FIELDS = {
+    "dreamerfd": ("bc", "0.5", 0.5), "dreamerv2": ("bc", "1.0", 1.0),
+    "dreamerfd-no-bc": ("bc", "1.0", 1.0), "dreamerfd-no-actor-grad": ("reinforce", "1", 1.0),
+    "dreamerfd-no-dsa": ("obs", "dsa", "dsa"), "dreamerfd-no-clutch": ("h_clutch", "6", 6),
+    "bc": ("dagger", "true", True), "dagger": ("dagger", "false", False),
+    "ppo": ("n_epochs", "2", 2), "ppo-state": ("n_epochs", "2", 2),
+}
+
+
+def test_every_agent_name_is_covered_by_the_set_test():
+    assert set(SET_FIELDS) | {"random", "scripted"} == set(agent_specs())
+
+
+@pytest.mark.parametrize("name", sorted(SET_FIELDS))
+def test_set_is_applied_and_recorded_for_every_agent_name(name):
+    key, text, value = SET_FIELDS[name]
+    agent = make_agent(name, preset="tiny", overrides={key: text})
+    assert agent.config()[key] == value and agent.overrides == {key: value}

@@ -40,10 +40,12 @@ def default_preset() -> str:
     return "paper" if torch.cuda.is_available() else "cpu"
 
 
-def _dreamer_fields(preset: str) -> dict[str, Any]:
+def _dreamer_fields(preset: str, name: str = "dreamerfd") -> dict[str, Any]:
+    """The settable fields of variant ``name`` with ``preset``: overrides are typed, and
+    compared, against the variant's own values."""
     from .dreamer.config import preset as get_preset
 
-    fields = get_preset(preset).to_dict()
+    fields = get_preset(preset).replace(**DREAMER_VARIANTS[name]).to_dict()
     fields.pop("preset")
     return fields
 
@@ -54,9 +56,10 @@ def _dreamer(name: str):
         from .dreamer.agent import Dreamer
         from .dreamer.config import preset as get_preset
 
-        cfg = get_preset(preset or default_preset()).replace(**DREAMER_VARIANTS[name])
-        changes = typed_overrides(name, _dreamer_fields(cfg.preset), overrides)
-        agent = Dreamer(cfg.replace(**changes), name=name, seed=seed, device=device)
+        cfg = get_preset(preset or default_preset())
+        changes = typed_overrides(name, _dreamer_fields(cfg.preset, name), overrides)
+        agent = Dreamer(cfg.replace(**{**DREAMER_VARIANTS[name], **changes}), name=name,
+                        seed=seed, device=device)
         agent.overrides = changes
         return agent
     return build
@@ -69,7 +72,8 @@ def _dreamer_presets() -> tuple[str, ...]:
 
 
 for _name in DREAMER_VARIANTS:
-    register(_name, AgentSpec(_dreamer(_name), _dreamer_presets(), _dreamer_fields,
+    register(_name, AgentSpec(_dreamer(_name), _dreamer_presets(),
+                              lambda preset, _n=_name: _dreamer_fields(preset, _n),
                               family="DreamerV2 family"))
 
 

@@ -8,11 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .stats import bootstrap_ci, iqm, probability_of_improvement, wilson
-from .submissions import Record
+from .submissions import Record, RowKey
 
 REFERENCE = "dreamerfd"  # probability of improvement is over this agent
 BOOTSTRAP_REPS, BOOTSTRAP_SEED = 2000, 0
-Groups = dict[tuple, list[Record]]  # Record.group -> the runs of that row, by seed
+Groups = dict[RowKey, list[Record]]  # Record.group -> the runs of that row, by seed
 
 
 @dataclass(frozen=True)
@@ -67,9 +67,10 @@ def evaluation_of(run: Record, task: str) -> dict:
 
 
 def groups(records: list[Record], protocol: str) -> Groups:
-    """The rows of a protocol's table, in order, each with its runs in seed order."""
+    """The rows of a protocol's table in :meth:`RowKey.order` (grouped by supervision), each
+    with its runs in seed order."""
     out: Groups = {}
-    for r in sorted(records, key=lambda r: (r.group, r.seed)):
+    for r in sorted(records, key=lambda r: (r.group.order(), r.seed)):
         if r.data["protocol"] == protocol:
             out.setdefault(r.group, []).append(r)
     return out
@@ -88,8 +89,9 @@ def curves(runs: list[Record]) -> tuple[np.ndarray, np.ndarray]:
 def reference(rows: Groups, protocol: str, task: str) -> list[Record] | None:
     """The dreamerfd runs without overrides with the most seeds (ties: first preset by name);
     runs with overrides only where there are no others."""
-    refs = [(key, runs) for key, runs in rows.items() if key[:3] == (protocol, task, REFERENCE)]
-    return max(refs, key=lambda kv: (not kv[0][4], len(kv[1])))[1] if refs else None
+    refs = [(key, runs) for key, runs in rows.items()
+            if (key.protocol, key.task, key.agent) == (protocol, task, REFERENCE)]
+    return max(refs, key=lambda kv: (not kv[0].overrides, len(kv[1])))[1] if refs else None
 
 
 def improvement(runs: list[Record], ref: list[Record] | None,

@@ -14,6 +14,7 @@ from importlib import resources
 from pathlib import Path
 from string import Template
 
+from ..agents.base import SUPERVISION
 from ..atomic import write_atomic
 from ..protocols.specs import PROTOCOLS
 from . import reported
@@ -21,6 +22,7 @@ from .cells import BOOTSTRAP_REPS, BOOTSTRAP_SEED, REFERENCE, groups
 from .figures import EMA, bar_figure, curve_figure
 from .submissions import Record, load_submissions
 from .tables import (
+    FAMILY_LABELS,
     NEEDLE_LABELS,
     NOISE_LABELS,
     Table,
@@ -38,7 +40,17 @@ LEGEND = ("Cells with several seeds give the interquartile mean (IQM) of per-see
           "maximum over evaluations (optimistic). Steps to 50% is the first evaluation at "
           f"which the IQM curve across seeds reaches 0.5. P(> {REFERENCE}) is the probability "
           f"that a run of the row's agent beats a run of {REFERENCE} (same protocol and task; "
-          f"ties count half), averaged over tasks; — where no {REFERENCE} submission exists.")
+          f"ties count half), averaged over tasks; — where no {REFERENCE} submission exists. "
+          "Rows are grouped by supervision, what the row learns from: "
+          + "; ".join(f"{k}: {v}" for k, v in SUPERVISION.items()) + ".")
+#: The evaluation protocols' sections: (protocol, title, column labels, the paper's values).
+EVAL_SECTIONS = (
+    ("paper-transfer", "Transfer (paper-transfer)", NEEDLE_LABELS, reported.TRANSFER),
+    ("family-transfer", "Transfer to held-out needle families (family-transfer)",
+     FAMILY_LABELS, reported.TRANSFER),
+    ("paper-robustness", "Robustness to depth noise (paper-robustness)", NOISE_LABELS,
+     reported.ROBUSTNESS),
+)
 CURVES = (f"Bold: the IQM across seeds smoothed by an EMA (factor {EMA}); faint: unsmoothed; "
           "band: min-max of the smoothed seeds; dashed: the authors' own DreamerfD curve on the "
           "standard needle (one seed, unsmoothed; reported, not reproduced here; "
@@ -69,17 +81,14 @@ def _sections(records: list[Record]) -> list[Section]:
     for protocol in (p for p, spec in PROTOCOLS.items() if spec.trains):
         by_task: dict[str, dict] = {}
         for key, runs in groups(records, protocol).items():
-            by_task.setdefault(key[1], {})[key] = runs
+            by_task.setdefault(key.task, {})[key] = runs
         if reported.curve_until(PROTOCOLS[protocol].train_steps):  # with or without runs
             by_task.setdefault(reported.CURVE_TASK, {})
         curves += [(f"curves--{protocol}--{task}.svg", f"Learning curves, {protocol} on {task}. "
                     + CURVES, curve_figure(rows, protocol, task))
                    for task, rows in by_task.items()]
     out = [(training_table(records), curves, "No training submissions yet: no learning curves.")]
-    for protocol, title, labels, paper in (
-            ("paper-transfer", "Transfer (paper-transfer)", NEEDLE_LABELS, reported.TRANSFER),
-            ("paper-robustness", "Robustness to depth noise (paper-robustness)", NOISE_LABELS,
-             reported.ROBUSTNESS)):
+    for protocol, title, labels, paper in EVAL_SECTIONS:
         figs = ([(f"{protocol}.svg", f"{title}. {BARS}",
                   bar_figure(records, protocol, labels, paper))]
                 if groups(records, protocol) else [])

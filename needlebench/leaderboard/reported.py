@@ -9,6 +9,9 @@ from ..protocols.specs import ROBUSTNESS_TASKS, TRANSFER_TASKS
 
 MARKER = "(paper, reported, not reproduced here)"
 RESERVED = ("reported", "reproduced")  # case-insensitive, anywhere in a submission's labels
+#: Every reported row learns from the reward and demonstrations: DreamerfD, and the authors'
+#: DreamerV2 baseline, which keeps their demonstration updates (BC weight 0).
+SUPERVISION = "reward+demos"
 TRAIN = (("DreamerfD", "0.80 (reported, standard needle)", 0.80),
          ("DreamerV2", "≈ 0 at 140k steps (reported)", 0.0))  # (agent, final success, sort key)
 TRANSFER = dict(zip(TRANSFER_TASKS, (0.80, 0.84, 0.68, 0.77, 0.72)))

@@ -12,8 +12,10 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from ..atomic import write_atomic
+from ..protocols.supervision import LABELS, supervision
 from .checks import MAX_BYTES, check_bytes, episodes_key
 
 SUBMISSIONS = "submissions"
@@ -33,6 +35,28 @@ def overrides_text(data: dict) -> str:
     return "; ".join(f"{k}={v if isinstance(v, str) else json.dumps(v)}" for k, v in items)
 
 
+class RowKey(NamedTuple):
+    """What the runs of one table row share; rows are listed in :meth:`order`."""
+
+    protocol: str
+    task: str
+    agent: str
+    preset: str
+    overrides: str  # overrides_text
+    supervision: str  # protocols.supervision: recorded, else by the agent's name and config
+
+    @property
+    def variant(self) -> str:
+        """The preset and overrides as the row's label shows them: ``small; batch=16``."""
+        return f"{self.preset}; {self.overrides}" if self.overrides else self.preset
+
+    def order(self) -> tuple[int, str, str, str, str, str]:
+        """Supervision in :data:`~needlebench.protocols.supervision.LABELS` order (unknown
+        last), then protocol, task, agent, preset and overrides."""
+        rank = LABELS.index(self.supervision) if self.supervision in LABELS else len(LABELS)
+        return (rank, self.protocol, self.task, self.agent, self.preset, self.overrides)
+
+
 @dataclass(frozen=True)
 class Record:
     """One valid submission: its file name and parsed results."""
@@ -41,19 +65,15 @@ class Record:
     data: dict
 
     @property
-    def group(self) -> tuple[str, str, str, str, str]:
-        """(protocol, task, agent, preset, overrides text): the runs of one table row."""
-        return run_id(self.data)[:5]
+    def group(self) -> RowKey:
+        """The key of this run's table row."""
+        d = self.data
+        return RowKey(d["protocol"], d["task"]["id"], d["agent"]["name"], d["agent"]["preset"],
+                      overrides_text(d), supervision(d["agent"]))
 
     @property
     def seed(self) -> int:
         return self.data["seeds"]["train"]
-
-
-def variant(group: tuple[str, ...]) -> str:
-    """A row's preset and overrides as its label shows them: ``small; batch=16``."""
-    preset, overrides = group[3], group[4]
-    return f"{preset}; {overrides}" if overrides else preset
 
 
 def run_id(data: dict) -> tuple[str, str, str, str, str, int]:

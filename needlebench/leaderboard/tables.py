@@ -7,7 +7,8 @@ import json
 import re
 from dataclasses import dataclass
 
-from ..protocols.specs import PROTOCOLS, TRANSFER_TASKS
+from ..protocols.specs import FAMILY_TASKS, PROTOCOLS, TRANSFER_TASKS
+from ..protocols.supervision import LABELS
 from . import reported
 from .cells import (
     REFERENCE,
@@ -22,10 +23,18 @@ from .cells import (
     steps_to_half,
     task_matrix,
 )
-from .submissions import Record, variant
+from .submissions import Record, RowKey
 
-NEEDLE_LABELS = [t.split("-")[1] for t in TRANSFER_TASKS]
+
+def task_label(task: str) -> str:
+    """A column label: ``NeedlePick-Heldout-Straight-v0`` is ``Heldout-Straight``."""
+    return task.removeprefix("NeedlePick-").rsplit("-", 1)[0]
+
+
+NEEDLE_LABELS = [task_label(t) for t in TRANSFER_TASKS]
+FAMILY_LABELS = [task_label(t) for t in FAMILY_TASKS]
 NOISE_LABELS = ["noise 0", "noise 0.1", "noise 0.5"]
+NAME_HEADERS = ["supervision", "agent", "preset"]
 
 
 @dataclass(frozen=True)
@@ -35,12 +44,18 @@ class Table:
     rows: list[tuple[list[Cell], bool]]  # (cells, is a paper-reported row: reported.py only)
 
 
-def _name_cells(group: tuple) -> list[Cell]:
-    return [Cell(group[2]), Cell(variant(group))]
+def _supervision_cell(label: str) -> Cell:
+    """Sorted in :data:`LABELS` order, as the rows are."""
+    return Cell(label, LABELS.index(label) if label in LABELS else len(LABELS))
+
+
+def _name_cells(key: RowKey) -> list[Cell]:
+    return [_supervision_cell(key.supervision), Cell(key.agent), Cell(key.variant)]
 
 
 def _paper_cells(label: str) -> list[Cell]:
-    return [Cell(f"{label} {reported.MARKER}"), Cell("—")]
+    return [_supervision_cell(reported.SUPERVISION), Cell(f"{label} {reported.MARKER}"),
+            Cell("—")]
 
 
 def training_table(records: list[Record]) -> Table:
@@ -48,11 +63,11 @@ def training_table(records: list[Record]) -> Table:
     rows = []
     for protocol in (p for p, spec in PROTOCOLS.items() if spec.trains):
         rows_of = groups(records, protocol)
-        for group, runs in rows_of.items():
-            task = group[1]
+        for key, runs in rows_of.items():
+            task = key.task
             best = [max(r.data["evaluations"], key=lambda e: e["success_rate"]) for r in runs]
             ref = reference(rows_of, protocol, task)
-            rows.append((_name_cells(group) + [
+            rows.append((_name_cells(key) + [
                 Cell(protocol), Cell(task), Cell(str(len(runs)), len(runs)),
                 eval_estimate([r.data["evaluations"][-1] for r in runs]).cell(),
                 eval_estimate(best).cell(), steps_to_half(runs),
@@ -71,7 +86,7 @@ def training_table(records: list[Record]) -> Table:
         rows.append((_paper_cells(label) + [Cell("paper-train"), Cell(TRANSFER_TASKS[0]),
                                             Cell("paper"), Cell(value_text, value)]
                      + [Cell("—")] * 3, True))
-    return Table("Training", ["agent", "preset", "protocol", "task", "seeds", "final success",
+    return Table("Training", [*NAME_HEADERS, "protocol", "task", "seeds", "final success",
                               "best success", "steps to 50% (IQM curve)",
                               f"P(final > {REFERENCE})"], rows)
 
@@ -82,16 +97,16 @@ def eval_table(records: list[Record], protocol: str, title: str, labels: list[st
     tasks = PROTOCOLS[protocol].eval_tasks
     rows_of = groups(records, protocol)
     rows = []
-    for group, runs in rows_of.items():
+    for key, runs in rows_of.items():
         cells = [eval_estimate([evaluation_of(r, t) for r in runs]).cell() for t in tasks]
-        ref = reference(rows_of, protocol, group[1])
-        rows.append((_name_cells(group) + [Cell(group[1]), Cell(str(len(runs)), len(runs))]
+        ref = reference(rows_of, protocol, key.task)
+        rows.append((_name_cells(key) + [Cell(key.task), Cell(str(len(runs)), len(runs))]
                      + cells + [estimate(task_matrix(runs, tasks)).cell(), improvement(
                          runs, ref, lambda rs: task_matrix(rs, tasks))], False))
     rows.append((_paper_cells("DreamerfD") + [Cell(TRANSFER_TASKS[0]), Cell("paper")]
                  + [Cell(f"{paper[t]:.2f}", paper[t]) if t in paper else Cell("—")
                     for t in tasks] + [Cell("—")] * 2, True))
-    return Table(title, ["agent", "preset", "trained on", "seeds", *labels,
+    return Table(title, [*NAME_HEADERS, "trained on", "seeds", *labels,
                          "IQM over all", f"P(> {REFERENCE})"], rows)
 
 

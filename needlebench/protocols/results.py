@@ -20,6 +20,8 @@ from typing import Any
 
 from .. import atomic
 from .specs import PROTOCOLS
+from .supervision import problem as _supervision_problem
+from .supervision import supervision as supervision  # results.supervision(agent_record)
 
 SCHEMA_VERSION = 1
 SCHEMA_PATH = Path(__file__).with_name("results.schema.json")
@@ -182,9 +184,9 @@ def _problems(data: Any) -> list[str]:
         found.append(f"schema: {where}: {_cut(err.message)}")
     if found:
         return found
-    created = _created_problem(data["created_utc"])
-    if created:
-        found.append(created)
+    for line in (_created_problem(data["created_utc"]), _supervision_problem(data["agent"])):
+        if line:
+            found.append(line)
     spec = PROTOCOLS.get(data["protocol"])
     if spec is None:
         found.append(f"unknown protocol {data['protocol']!r}")

@@ -25,7 +25,7 @@ import gymnasium as gym
 from ..agents.base import Agent, agent_specs, make_agent, read_run_record, write_run_record
 from ..tasks.wrappers import VirtualClutch
 from . import results
-from .specs import Protocol, get_protocol
+from .specs import PROTOCOLS, Protocol, get_protocol
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +62,8 @@ def _config_hash(agent: Agent) -> str:
 
 def _agent_record(agent: Agent, trained_steps: int | None = None) -> dict:
     record = {"name": agent.name, "preset": agent.preset, "config_hash": _config_hash(agent),
-              "config": agent.config(), "overrides": agent.overrides}
+              "config": agent.config(), "overrides": agent.overrides,
+              "supervision": agent.supervision}
     if trained_steps is not None:
         record["trained_steps"] = trained_steps
     return record
@@ -312,8 +313,8 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     """
     spec = get_protocol(protocol)
     if spec.trains:
-        raise ValueError(f"protocol {spec.id!r} trains; evaluate with paper-transfer or "
-                         "paper-robustness")
+        raise ValueError(f"protocol {spec.id!r} trains; evaluate with one of "
+                         + ", ".join(p.id for p in PROTOCOLS.values() if not p.trains))
     check_device(device)
     checkpoint = Path(checkpoint)
     record = read_run_record(checkpoint)

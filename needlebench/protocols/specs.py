@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from ..tasks.registry import HELDOUT_TASKS
+
 TRANSFER_TASKS = tuple(f"NeedlePick-{n}-v0" for n in
                        ("Standard", "Small", "Large", "Irregular1", "Irregular2"))
+FAMILY_TASKS = TRANSFER_TASKS + tuple(HELDOUT_TASKS)  # the paper's needles, then held-out ones
 ROBUSTNESS_TASKS = ("NeedlePick-Standard-v0", "NeedlePick-Standard-Noise10-v0",
                     "NeedlePick-Standard-Noise50-v0")
 EVAL_SEED_BASE = 1_000_000  # evaluation episodes never share seeds with training
@@ -44,6 +47,9 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
              "steps", 140_000, 2_000, 20, 8_000),
     Protocol("paper-transfer", "a trained checkpoint on five needles, 100 episodes each",
              0, 0, 100, eval_tasks=TRANSFER_TASKS),
+    Protocol("family-transfer", "a trained checkpoint on the five paper needles and every "
+             "held-out needle family (tasks.heldout), 100 episodes each", 0, 0, 100,
+             eval_tasks=FAMILY_TASKS),
     Protocol("paper-robustness", "a trained checkpoint at depth noise 0, 0.1, 0.5, 100 "
              "episodes each", 0, 0, 100, eval_tasks=ROBUSTNESS_TASKS),
     Protocol("quick-train", "CPU-sized: 20k steps, 10 evaluation episodes every 2k, 8k demo "

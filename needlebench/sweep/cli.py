@@ -60,7 +60,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--preset", help="every agent's preset, and/or agent=preset pairs: "
                    "small or dreamerfd=small,ppo=tiny")
     s.add_argument("--evaluate", help="evaluation protocols for every checkpoint, e.g. "
-                   "paper-transfer,paper-robustness")
+                   "paper-transfer,family-transfer,paper-robustness")
     s.add_argument("--out", default="runs", help="results and run directories (shared storage "
                    "on a cluster)")
     s.add_argument("--address", help="join a Ray cluster: auto or ray://host:port (default: "

@@ -118,8 +118,9 @@ class NeedlePickEnv(gym.Env):
     ## Arguments
 
     - ``needle``: ``"standard"``, ``"small"``, ``"large"``, ``"irregular1"``, ``"irregular2"``,
-      ``"random"`` (a new procedural needle every episode) or a mesh path (millimetres, lying
-      flat; :func:`~needlebench.tasks.needles.mesh_needle`).
+      ``"random"`` (a new procedural needle every episode), a held-out needle
+      (``"heldout-straight"``, ... :data:`~needlebench.tasks.heldout.HELDOUT`) or a mesh path
+      (millimetres, lying flat; :func:`~needlebench.tasks.needles.mesh_needle`).
     - ``obs_mode``: ``"state"`` (default), ``"rgbd"``, ``"dsa"``, ``"mixed"``.
     - ``depth_noise``: η in [0, 1]; noise 255·η·N(0, 1) on the uint8 depth, from its own stream.
     - ``image_size``: ``S``, 16–2048 (600). ``render_mode``: ``None`` or ``"rgb_array"``.

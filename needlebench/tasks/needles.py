@@ -17,7 +17,7 @@ irregular2    "S" wave: one sine period, 15 long, 10 peak to peak (centreline)
 ============  ======================================================================
 
 The ``random`` sampler (:func:`sample_needle`) draws a family (arc, J, S) and its size from
-:data:`RANDOM_RANGES`.
+:data:`RANDOM_RANGES`. Shapes of other families, for evaluation only, are in :mod:`.heldout`.
 """
 
 from __future__ import annotations
@@ -308,11 +308,15 @@ def mesh_needle(path: str | os.PathLike) -> Needle:
 
 
 def make_needle(spec: str | os.PathLike) -> Needle:
-    """A needle from a variant name or a mesh path."""
+    """A needle from a variant name, a held-out needle's name (:mod:`.heldout`) or a mesh
+    path."""
+    from .heldout import HELDOUT, heldout_needle
+
     if isinstance(spec, str) and spec in NAMED:
         return named_needle(spec)
+    if isinstance(spec, str) and spec in HELDOUT:
+        return heldout_needle(spec)
     if isinstance(spec, (str, os.PathLike)) and Path(spec).suffix:
         return mesh_needle(spec)
-    raise ValueError(
-        f"unknown needle {spec!r}; choose one of {', '.join(NAMED)}, 'random', or a mesh path"
-    )
+    raise ValueError(f"unknown needle {spec!r}; choose one of {', '.join(NAMED)}, 'random', a "
+                     f"held-out needle ({', '.join(HELDOUT)}) or a mesh path")

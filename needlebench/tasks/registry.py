@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from .heldout import HELDOUT
+
 ENTRY_POINT = "needlebench.tasks.needle_pick:NeedlePickEnv"
 NEEDLES = {
     "Standard": "standard",
@@ -17,6 +19,9 @@ NEEDLES = {
     "Irregular2": "irregular2",
 }
 NOISE_LEVELS = {"Noise10": 0.1, "Noise50": 0.5}
+#: One evaluation task per held-out needle (:mod:`~needlebench.tasks.heldout`), no noise.
+HELDOUT_TASKS: dict[str, str] = {f"NeedlePick-Heldout-{part}-v0": name
+                                 for name, part in HELDOUT.items()}
 
 
 def _table() -> dict[str, dict]:
@@ -26,6 +31,7 @@ def _table() -> dict[str, dict]:
         for suffix, eta in NOISE_LEVELS.items():
             tasks[f"NeedlePick-{name}-{suffix}-v0"] = {"needle": needle, "depth_noise": eta}
     tasks["NeedlePick-Random-v0"] = {"needle": "random"}
+    tasks.update({task: {"needle": needle} for task, needle in HELDOUT_TASKS.items()})
     return tasks
 
 

@@ -1,12 +1,14 @@
 """``bc`` and ``dagger``: a policy cloned from the scripted demonstrator's actions.
 
 ``bc`` learns from the protocol's demonstrations only (the same episodes, from the same seeds
-and through the same observations and Virtual Clutch, as DreamerfD's), with ``bc_updates``
-cross-entropy updates before the first step; its training steps only count. ``dagger`` starts
-as ``bc``, then spends the training steps in rounds of ``chunk`` policy steps (fresh episodes
-each round, the demonstrator's action executed with probability β), labels every visited state
-with the demonstrator's action (it reads the simulator: an expert queried online), aggregates
-and makes ``round_updates`` updates on everything labelled so far.
+and through the same observations and Virtual Clutch, as DreamerfD's): ``bc_updates``
+cross-entropy updates before the first step, then ``round_updates`` more every ``chunk``
+training steps (which only count: it never acts in training). ``dagger`` starts as ``bc``, then
+spends the training steps in rounds of ``chunk`` policy steps (fresh episodes each round, the
+demonstrator's action executed with probability β), labels every visited state with the
+demonstrator's action (it reads the simulator: an expert queried online), aggregates and makes
+the round's ``round_updates`` updates on everything labelled so far: the same updates as
+``bc``'s, on more data.
 """
 
 from __future__ import annotations
@@ -137,9 +139,12 @@ class Cloner(Agent):
                 self._clone_demos(env, expert, demo_steps)
             if self.cfg.dagger:
                 self._dagger(env, expert, start_step, steps, callback)
-            else:
-                for t in range(start_step, steps):
-                    callback(t + 1)
+            else:  # the same updates as DAgger's rounds, on the demonstrations alone
+                for t in range(start_step + 1, steps + 1):
+                    scalars = {}
+                    if t % self.cfg.chunk == 0 or t == steps:
+                        scalars["train/loss"] = self.fit(self.cfg.round_updates)
+                    callback(t, scalars)
         finally:
             env.close()
 

@@ -1,0 +1,64 @@
+"""Where a trained policy leaves the demonstrator: greedy episodes on fresh (probe) seeds, with
+the demonstrator's action computed at every state the policy visits.
+
+Prints the confusion of (demonstrator, policy) actions over the visited states, and one line
+per episode: outcome, length, how often the policy disagreed, and the most frequent
+disagreement.
+
+    python benchmarks/cloning_failures.py runs/dagger-...-s0/checkpoint --episodes 20
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+
+import numpy as np
+import torch
+
+from needlebench.agents.base import Agent
+from needlebench.agents.scripted import ScriptedAgent
+from needlebench.protocols.runner import env_factory
+from needlebench.tasks.needle_pick import ACTION_NAMES
+
+PROBE_SEED = 3 * 10**12  # no training, demonstration or evaluation episode uses these
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("checkpoint")
+    p.add_argument("--task", default="NeedlePick-Standard-v0")
+    p.add_argument("--episodes", type=int, default=20)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    agent = Agent.from_checkpoint(args.checkpoint)
+    env = env_factory(args.task, agent)()
+    expert = ScriptedAgent(env)
+    confusion = np.zeros((9, 9), int)
+    wins = 0
+    for k in range(args.episodes):
+        obs, _ = env.reset(seed=PROBE_SEED + k)
+        agent.reset()
+        wrong, done, t, info = Counter(), False, 0, {}
+        while not done:
+            want, got = expert.act(), agent.act(obs)
+            confusion[want, got] += 1
+            if want != got and t >= agent.h_clutch:
+                wrong[(ACTION_NAMES[want], ACTION_NAMES[got])] += 1
+            obs, _, terminated, truncated, info = env.step(got)
+            done, t = terminated or truncated, t + 1
+        wins += info["is_success"]
+        scene = env.unwrapped.scene
+        top = ", ".join(f"{w}->{g} x{n}" for (w, g), n in wrong.most_common(2))
+        print(f"episode {k}: {'success' if info['is_success'] else 'failure'} in {t}, "
+              f"{sum(wrong.values())} disagreements ({top}); tip z {scene.tip[2]:.1f} mm, "
+              f"jaw {'closed' if scene.jaw_closed else 'open'}")
+    print(f"success {wins}/{args.episodes}")
+    print("confusion (rows: demonstrator, columns: policy):")
+    print("          " + " ".join(f"{n:>6s}" for n in ACTION_NAMES))
+    for i, row in enumerate(confusion):
+        print(f"{ACTION_NAMES[i]:>10s}" + " ".join(f"{v:6d}" for v in row))
+
+
+if __name__ == "__main__":
+    main()
