@@ -1,5 +1,6 @@
-"""Where a trained policy leaves the demonstrator: greedy episodes on fresh (probe) seeds, with
-the demonstrator's action computed at every state the policy visits.
+"""Where a trained policy leaves the demonstrator: its episodes on fresh (probe) seeds, with
+the demonstrator's action computed at every state the policy visits (``--temperature``: a
+cloner's acting temperature instead of its own, 0 greedy).
 
 Prints the confusion of (demonstrator, policy) actions over the visited states, and one line
 per episode: outcome, length, how often the policy disagreed, and the most frequent
@@ -29,9 +30,12 @@ def main() -> None:
     p.add_argument("checkpoint")
     p.add_argument("--task", default="NeedlePick-Standard-v0")
     p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--temperature", type=float, default=None)
     args = p.parse_args()
     torch.set_num_threads(1)
     agent = Agent.from_checkpoint(args.checkpoint)
+    if args.temperature is not None:
+        agent.cfg = agent.cfg.replace(temperature=args.temperature)
     env = env_factory(args.task, agent)()
     expert = ScriptedAgent(env)
     confusion = np.zeros((9, 9), int)

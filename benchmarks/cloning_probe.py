@@ -1,6 +1,6 @@
 """What behaviour cloning reaches on N demonstration steps, against updates: cloning accuracy on
-fresh demonstrations and greedy closed-loop success on fresh episodes (probe seeds, which no
-run uses), for one ``bc`` configuration.
+fresh demonstrations and closed-loop success on fresh episodes (probe seeds, which no run
+uses), acting greedily and at the configuration's temperature, for one ``bc`` configuration.
 
     python benchmarks/cloning_probe.py --demo-steps 8000 --updates 1000,3000 --episodes 30 \
         --set frames=1
@@ -72,9 +72,13 @@ def main() -> None:
         t0 = time.perf_counter()
         loss = agent.fit(total - done)  # one cosine schedule per stage
         fit_s, n, done = time.perf_counter() - t0, total - done, total
-        wins = sum(e["success"] for e in evaluate(agent, env, seeds))
+        wins = []
+        for temperature in (0.0, agent.cfg.temperature):
+            agent.cfg = agent.cfg.replace(temperature=temperature)
+            wins.append(sum(e["success"] for e in evaluate(agent, env, seeds)))
         print(f"updates {total}: loss {loss:.3f}, accuracy train {accuracy(agent, agent.data):.3f} "
-              f"fresh {accuracy(agent, fresh):.3f}, success {wins}/{len(seeds)} "
+              f"fresh {accuracy(agent, fresh):.3f}, success greedy {wins[0]}/{len(seeds)}, "
+              f"at temperature {agent.cfg.temperature:g} {wins[1]}/{len(seeds)} "
               f"({fit_s / max(1, n):.3f} s/update)", flush=True)
 
 

@@ -14,6 +14,7 @@ the round's ``round_updates`` updates on everything labelled so far: the same up
 from __future__ import annotations
 
 import logging
+import zlib
 from collections import deque
 from pathlib import Path
 
@@ -77,10 +78,16 @@ class Cloner(Agent):
         return self._last
 
     @torch.no_grad()
-    def greedy(self, frames: np.ndarray, prev: int) -> int:
-        """The greedy action for ``frames`` (newest first) and the previous executed action."""
+    def action(self, frames: np.ndarray, prev: int, stream: np.random.SeedSequence | None = None
+               ) -> int:
+        """The action for ``frames`` (newest first) and the previous executed action: sampled
+        at ``cfg.temperature`` from ``stream``'s generator, greedy without one or at 0."""
         obs = torch.as_tensor(frames[None], device=self.device)
-        return int(self.net(obs, self._extra(obs, torch.tensor([prev]))).argmax(-1))
+        logits = self.net(obs, self._extra(obs, torch.tensor([prev])))[0].double()
+        if stream is None or self.cfg.temperature == 0:
+            return int(logits.argmax())
+        p = (logits / self.cfg.temperature).softmax(-1).cpu().numpy()
+        return int(np.random.default_rng(stream).choice(len(p), p=p / p.sum()))
 
     def _extra(self, obs: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
         """The inputs beside the observations: the DSA image's scalars, the previous action."""
@@ -205,8 +212,7 @@ class Cloner(Agent):
                  "progress": dict(self.progress), "rng": self.rng.bit_generator.state}
         with atomic_path(directory / "model.pt") as tmp:
             torch.save(state, tmp)
-        if self.cfg.dagger:
-            self.data.save(directory / "labelled.npz")
+        self.data.save(directory / "labelled.npz")  # bc re-fits it, DAgger adds to it
 
     def load(self, directory: Path) -> None:
         directory = Path(directory)
@@ -216,8 +222,7 @@ class Cloner(Agent):
             state = torch.load(path, map_location=self.device, weights_only=False)
             self.net.load_state_dict(state["net"])
             self.opt.load_state_dict(state["opt"])
-            if self.cfg.dagger:
-                self.data = Labelled.load(directory / "labelled.npz")
+            self.data = Labelled.load(directory / "labelled.npz")
         except Exception as exc:  # missing, truncated or foreign file: one clear line
             raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
         self.progress = dict(state["progress"])
@@ -225,8 +230,8 @@ class Cloner(Agent):
 
 
 class Memory:
-    """What a cloner remembers within an episode: its last ``frames`` observations and the
-    previous executed action."""
+    """What a cloner remembers within an episode: its last ``frames`` observations, the
+    previous executed action, the step and the episode's sampling key."""
 
     def __init__(self, agent: Cloner) -> None:
         self.agent = agent
@@ -234,16 +239,18 @@ class Memory:
 
     def reset(self) -> None:
         self.frames: deque = deque(maxlen=self.agent.cfg.frames)
-        self.prev, self.t = IDLE, 0
+        self.prev, self.t, self.key = IDLE, 0, 0
 
     def observe(self, obs, prev: int) -> None:
         """Take in a step's observation and the executed action that led to it."""
         dtype = np.uint8 if self.agent.cfg.obs == "dsa" else np.float32
-        frame = np.asarray(obs, dtype)
+        frame = np.ascontiguousarray(obs, dtype)
         if not self.frames:
             self.frames.extend([frame] * self.frames.maxlen)
+            self.key = zlib.crc32(frame.tobytes())
         self.frames.appendleft(frame)
         self.prev, self.t = prev, self.t + 1
 
     def choose(self) -> int:
-        return self.agent.greedy(np.stack(self.frames), self.prev)
+        stream = np.random.SeedSequence([self.agent.seed, self.key, self.t])
+        return self.agent.action(np.stack(self.frames), self.prev, stream)

@@ -17,6 +17,11 @@ class CloningConfig:
     # Network: a 4-layer stride-2 CNN (depth, 2·depth, 4·depth, 8·depth), then an MLP.
     depth: int = 16
     hidden: int = 256
+    # Acting (evaluation and DAgger's roll-outs): actions sampled from softmax(logits / T),
+    # from a stream seeded by the agent's seed, the episode's first observation and the step,
+    # so an episode replays alike; 0: greedy. Greedy locks the image policy into two-step
+    # cycles (x+ / x−, yaw+ / yaw−) where two actions are close (docs/cloning.md).
+    temperature: float = 0.5
     # Optimisation: cross-entropy on the demonstrator's own action (``bc_set``: −log Σ π(a)
     # over its equally good actions instead; not the default, see the README).
     lr: float = 1e-3
@@ -28,7 +33,7 @@ class CloningConfig:
     # DAgger (Ross, Gordon and Bagnell 2011): every ``chunk`` policy steps, label the states
     # visited with the demonstrator's action, aggregate, and make ``round_updates`` updates on
     # the whole aggregate. Round i (from 1) executes the demonstrator's action with probability
-    # ``beta · beta_decay ** (i − 1)``, else the policy's greedy one.
+    # ``beta · beta_decay ** (i − 1)``, else the policy's own (as it acts in evaluation).
     dagger: bool = False
     chunk: int = 2000
     round_updates: int = 1500
@@ -50,6 +55,9 @@ class CloningConfig:
         if not (math.isfinite(self.weight_decay) and self.weight_decay >= 0):
             raise ValueError(f"weight_decay must be finite and non-negative, got "
                              f"{self.weight_decay!r}")
+        if not (math.isfinite(self.temperature) and self.temperature >= 0):
+            raise ValueError(f"temperature must be finite and non-negative, got "
+                             f"{self.temperature!r}")
         for name in ("beta", "beta_decay"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
