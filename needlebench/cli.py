@@ -196,7 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
     _torch_arguments(r)
     r.set_defaults(func=_run)
 
-    e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness)")
+    e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness, "
+                       "family-transfer)")
     e.add_argument("--checkpoint", required=True)
     e.add_argument("--protocol", default="paper-transfer",
                    choices=[p.id for p in PROTOCOLS.values() if not p.trains])

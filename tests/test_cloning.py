@@ -117,3 +117,16 @@ def test_random_shift_crops_the_edge_padded_frames_at_one_offset_per_sample():
         crops = [(dy, dx) for dy in range(5) for dx in range(5)
                  if np.array_equal(padded[i, :, dy:dy + 8, dx:dx + 8], out[i])]
         assert crops  # both frames of the sample share one offset
+
+
+def test_render_draws_a_trained_agents_evaluation_episode(tmp_path):
+    from PIL import Image
+
+    from needlebench.render import render_checkpoint
+
+    train("bc", TASK, TINY, 0, tmp_path, preset="tiny", progress=False)
+    checkpoint = tmp_path / f"bc-{TASK}-{TINY.id}-s0" / "checkpoint"
+    line = render_checkpoint(checkpoint, tmp_path / "bc.png", size=48)
+    assert line.startswith(f"bc on {TASK} seed {TINY.eval_seeds(0)[0]}: ")
+    image = Image.open(tmp_path / "bc.png")
+    assert image.size == (4 * 48, 4 * 48)  # camera + three DSA channels; four key frames

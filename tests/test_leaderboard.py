@@ -23,12 +23,21 @@ ENV = {"hardware": {}, "versions": {"python": "3.11", "needlebench": "0.1.0", "t
 XSS = "<script>alert(1)</script>"
 
 
+def _episode(seed: int, success: bool, h: bytes) -> dict:
+    """A plausible episode: ``h[0] % 100 + 1`` steps for a success, ``h[1] % 8`` guarded."""
+    length = 1 + h[0] % 100 if success else 100
+    guarded = min(h[1] % 8, length - 1)
+    ret = (1.0 if success else -0.1) - 0.001 * (length - 1 - guarded) - 0.01 * guarded
+    return {"seed": seed, "success": success, "return": round(ret, 6), "length": length}
+
+
 def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 0,
                  level: float = 0.8, preset: str = "default",
                  task: str = "NeedlePick-Standard-v0", overrides: dict | None = None) -> dict:
     """A synthetic, valid results file; success grows to about ``level`` (per task offset).
 
-    Episode lengths depend on the episode's seed, as a real agent's do on its needle.
+    Episode lengths depend on the episode's seed, as a real agent's do on its needle; every
+    episode is one the task can produce (a success's return for its length, failures time out).
     """
     spec = PROTOCOLS[protocol]
     seeds = spec.eval_seeds(seed)
@@ -38,8 +47,7 @@ def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 
     for i, (step, t) in enumerate(marks):
         frac = (i + 1) / len(marks) if spec.trains else 1 - 0.1 * i
         k = min(len(seeds), round(level * frac * len(seeds)))
-        episodes = [{"seed": s, "success": j < k, "return": float(j < k),
-                     "length": 1 + hashlib.sha256(f"{t}{s}".encode()).digest()[0] % 100}
+        episodes = [_episode(s, j < k, hashlib.sha256(f"{t}{s}".encode()).digest())
                     for j, s in enumerate(seeds)]
         evaluations.append(results.evaluation(step, t, episodes))
     agent_record = {"name": agent, "preset": preset, "config_hash": "0", "config": {}}

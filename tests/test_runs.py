@@ -18,6 +18,7 @@ from needlebench.agents.ppo import PPOAgent
 from needlebench.agents.random import RandomAgent
 from needlebench.cli import main
 from needlebench.protocols import results, runner
+from needlebench.protocols.digest import checkpoint_digest
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 
@@ -157,6 +158,30 @@ def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
     (ckpt / "run.json").unlink()
     with pytest.raises(ValueError, match="has no run.json"):
         Agent.from_checkpoint(ckpt)
+
+
+def test_results_carry_the_digest_of_their_checkpoint(tmp_path, monkeypatch):
+    data = json.loads(train("random", TASK, TINY, 0, tmp_path, progress=False).read_text())
+    ckpt = next(tmp_path.glob("random-*/checkpoint"))
+    assert results.problems(data) == []
+    assert data["checkpoint"] == checkpoint_digest(ckpt)  # the final checkpoint's, after step 60
+    assert data["checkpoint"]["files"] == len([p for p in ckpt.rglob("*") if p.is_file()]) >= 3
+    assert json.loads((ckpt / "run.json").read_text())["step"] == 60
+    monkeypatch.setitem(PROTOCOLS, "paper-robustness", Protocol(
+        "paper-robustness", "test", 0, 0, 1, eval_tasks=(TASK,)))
+    evaluated = json.loads(evaluate_checkpoint(ckpt, "paper-robustness", tmp_path).read_text())
+    assert evaluated["checkpoint"] == data["checkpoint"] and results.problems(evaluated) == []
+    rng = ckpt / "rng.json"
+    raw = bytearray(rng.read_bytes())
+    raw[-2] ^= 1  # one byte of one file
+    rng.write_bytes(bytes(raw))
+    assert checkpoint_digest(ckpt)["sha256"] != data["checkpoint"]["sha256"]
+    rng.rename(ckpt / "rng2.json")  # a renamed file too
+    assert checkpoint_digest(ckpt)["sha256"] != data["checkpoint"]["sha256"]
+    bad = dict(data, checkpoint={"sha256": "x" * 64, "files": 3})
+    assert any(p.startswith("schema: checkpoint/sha256") for p in results.problems(bad))
+    old = {k: v for k, v in data.items() if k != "checkpoint"}
+    assert results.problems(old) == []  # optional: files written before it still validate
 
 
 def test_overrides_are_typed_recorded_and_get_their_own_run(tmp_path):

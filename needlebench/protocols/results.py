@@ -1,7 +1,8 @@
 """Results files: building, parsing, validating (schema and internal consistency), writing.
 
 The per-episode records are the truth; every aggregate in a file must be recomputable from
-them, and :func:`problems` lists each disagreement.
+them, and :func:`problems` lists each disagreement and every episode the task could not
+have produced (:mod:`.plausible`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import atomic
+from ..tasks.fsm import HORIZON
+from .plausible import episode_problem
 from .specs import PROTOCOLS
 from .supervision import problem as _supervision_problem
 from .supervision import supervision as supervision  # results.supervision(agent_record)
@@ -96,12 +99,15 @@ def environment() -> dict[str, Any]:
 
 
 def build(protocol: str, task: str, agent: dict, train_seed: int, eval_seeds: list[int],
-          evaluations: list[dict], wall_time_s: float, env: dict | None = None) -> dict:
-    """A results object; ``env`` is :func:`environment` taken when the run started."""
+          evaluations: list[dict], wall_time_s: float, env: dict | None = None,
+          checkpoint: dict | None = None) -> dict:
+    """A results object; ``env`` is :func:`environment` taken when the run started,
+    ``checkpoint`` the evaluated checkpoint's :func:`~.digest.checkpoint_digest` (optional)."""
     return {
         "schema_version": SCHEMA_VERSION, "protocol": protocol,
         "task": {"id": task, "version": task.rsplit("-", 1)[-1]},
-        "agent": agent, "seeds": {"train": train_seed, "eval": eval_seeds},
+        "agent": agent, **({"checkpoint": checkpoint} if checkpoint else {}),
+        "seeds": {"train": train_seed, "eval": eval_seeds},
         "evaluations": evaluations, "summary": summary(evaluations),
         "wall_time_s": round(wall_time_s, 3), **(env or environment()),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -213,6 +219,7 @@ def _problems(data: Any) -> list[str]:
             found.append(f"evaluations[{i}]: repeated episode seeds")
         if sorted(seeds) != sorted(data["seeds"]["eval"]):
             found.append(f"evaluations[{i}]: episode seeds differ from seeds.eval")
+        found.extend(_implausible(i, ev, TASKS))
     if spec is not None:
         train = data["seeds"]["train"]
         if data["seeds"]["eval"] != spec.eval_seeds(train):
@@ -237,6 +244,18 @@ def _problems(data: Any) -> list[str]:
             if not _close(data["summary"][key], value):
                 found.append(f"summary.{key} is {data['summary'][key]} but the episodes give {value}")
     return found
+
+
+def _implausible(i: int, ev: dict, tasks: dict[str, dict]) -> list[str]:
+    """One line naming the first episode of ``ev`` the task cannot produce (and how many more)."""
+    horizon = tasks.get(ev["task"], {}).get("horizon", HORIZON)
+    bad = [(e["seed"], line) for e in ev["episodes"]
+           if (line := episode_problem(e, horizon)) is not None]
+    if not bad:
+        return []
+    more = f" (and {len(bad) - 1} more episodes of this evaluation)" if len(bad) > 1 else ""
+    return [f"evaluations[{i}] (step {ev['step']}, task {_key(ev['task'])}): episode seed "
+            f"{bad[0][0]} is implausible: {bad[0][1]}{more}"]
 
 
 def loads(text: str, allow_nan: bool = True) -> Any:

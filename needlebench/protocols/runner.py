@@ -4,7 +4,9 @@ Evaluation belongs to the runner alone: a separate environment, its own seeds (t
 episodes at every mark), only ``agent.act``, and every episode counted. At every mark the
 agent's checkpoint, its run record (``run.json``) and the progress so far are saved, so
 rerunning the same command after an interruption resumes from the last mark. A run holds an
-exclusive lock on its directory: a second run into the same directory is refused.
+exclusive lock on its directory: a second run into the same directory is refused. A results
+file records the digest of the checkpoint it evaluated (:mod:`.digest`; a training run's is its
+final checkpoint's).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import gymnasium as gym
 from ..agents.base import Agent, agent_specs, make_agent, read_run_record, write_run_record
 from ..tasks.wrappers import VirtualClutch
 from . import results
+from .digest import checkpoint_digest
 from .specs import PROTOCOLS, Protocol, get_protocol
 
 log = logging.getLogger(__name__)
@@ -276,7 +279,8 @@ def _train(agent: Agent, task: str, spec: Protocol, seed: int, out: Path, run_di
         writer.close()
         bar.close()
     data = results.build(spec.id, task, _agent_record(agent), seed, seeds, evaluations,
-                         time.perf_counter() - t0, run_env)
+                         time.perf_counter() - t0, run_env,
+                         checkpoint_digest(final) if final.is_dir() else None)
     return _write_results(out / f"{run_dir.name}.json", data)
 
 
@@ -318,6 +322,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     check_device(device)
     checkpoint = Path(checkpoint)
     record = read_run_record(checkpoint)
+    digest = checkpoint_digest(checkpoint)  # of what is loaded next
     out = _check_out_dir(out)
     agent = Agent.from_checkpoint(checkpoint, device=device)
     seed, trained, train_task = record["seed"], record["step"], record["task"]
@@ -329,7 +334,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
         evaluations.append(results.evaluation(trained, task, evaluate(agent, env, seeds)))
         env.close()
     data = results.build(spec.id, train_task, _agent_record(agent, trained), seed, seeds,
-                         evaluations, time.perf_counter() - t0)
+                         evaluations, time.perf_counter() - t0, checkpoint=digest)
     name = run_dir_name(agent, train_task, record["protocol"], seed, spec.id)
     return _write_results(out / f"{name}.json", data)
 
