@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from needlebench.agents.base import AGENTS, register
+from needlebench.agents.base import AGENTS, AgentSpec, register
 from needlebench.agents.random import RandomAgent
 from needlebench.protocols import results
 from needlebench.protocols.runner import evaluate_checkpoint, train
@@ -48,7 +48,7 @@ class Recorder(RandomAgent):
 
 @pytest.fixture
 def recorder():
-    register("recorder")(lambda seed=0, **_: Recorder(seed))
+    register("recorder", AgentSpec(lambda seed=0, **_: Recorder(seed)))
     Recorder.calls, Recorder.interrupt_at = [], None
     yield Recorder
     AGENTS.pop("recorder", None)

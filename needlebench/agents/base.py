@@ -206,16 +206,10 @@ class AgentSpec:
 AGENTS: dict[str, AgentSpec] = {}
 
 
-def register(name: str, spec: AgentSpec | None = None):
-    """Register ``spec`` under ``name``; without one, a decorator for a plain factory."""
-    if spec is not None:
-        AGENTS[name] = spec
-        return spec
-
-    def deco(factory):
-        AGENTS[name] = AgentSpec(factory)
-        return factory
-    return deco
+def register(name: str, spec: AgentSpec) -> AgentSpec:
+    """Register ``spec`` under ``name``."""
+    AGENTS[name] = spec
+    return spec
 
 
 def agent_specs() -> dict[str, AgentSpec]:
