@@ -23,10 +23,10 @@ from needlebench.protocols.runner import env_factory, evaluate
 PROBE_SEED = 3 * 10**12  # no training, demonstration or evaluation episode uses these
 
 
-def collect(env, steps: int, seed: int) -> Labelled:
+def collect(env, steps: int, seed: int, sets: bool = False) -> Labelled:
     data, expert, k = Labelled(), ScriptedAgent(env), 0
     while len(data) < steps:
-        labelled_episode(env, expert, data, seed + k)
+        labelled_episode(env, expert, data, seed + k, sets=sets)
         k += 1
     return data
 
@@ -60,7 +60,7 @@ def main() -> None:
     if args.cache is not None and args.cache.exists():
         agent.data = Labelled.load(args.cache)
     else:
-        agent.data = collect(env, args.demo_steps, demo_seed(args.seed))
+        agent.data = collect(env, args.demo_steps, demo_seed(args.seed), agent.cfg.bc_set)
         if args.cache is not None:
             agent.data.save(args.cache)
     fresh = collect(env, 1500, PROBE_SEED + 10**6)
