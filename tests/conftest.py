@@ -34,3 +34,14 @@ def make_env():
     yield factory
     for env in envs:
         env.close()
+
+
+def killed_at(train, step):
+    """``Agent.train`` that raises KeyboardInterrupt at the callback of ``step`` (a kill)."""
+    def killed(self, make_env, steps, callback, run_dir, start_step=0, demo_steps=0):
+        def cb(t, scalars=None):
+            if t == step:
+                raise KeyboardInterrupt
+            return callback(t, scalars)
+        return train(self, make_env, steps, cb, run_dir, start_step, demo_steps)
+    return killed

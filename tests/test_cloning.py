@@ -6,6 +6,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import killed_at
 
 from needlebench.agents.base import Agent, make_agent, training_seed
 from needlebench.agents.cloning.nets import random_shift
@@ -75,14 +76,7 @@ def test_a_cloner_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, 
     cls = type(make_agent(name, preset="tiny"))
     plain = cls.train
 
-    def killed(self, make_env, steps, callback, run_dir, start_step=0, demo_steps=0):
-        def cb(step, scalars=None):
-            if step == 41:  # just after the mark at 40 was checkpointed
-                raise KeyboardInterrupt
-            return callback(step, scalars)
-        return plain(self, make_env, steps, cb, run_dir, start_step, demo_steps)
-
-    monkeypatch.setattr(cls, "train", killed)
+    monkeypatch.setattr(cls, "train", killed_at(plain, 41))  # just after the mark at 40
     with pytest.raises(SystemExit, match="checkpoint at step 40"):
         train(name, TASK, TINY, 0, tmp_path / "split", preset="tiny", progress=False)
     monkeypatch.setattr(cls, "train", plain)

@@ -4,6 +4,7 @@ import json
 
 import pytest
 import torch
+from conftest import killed_at
 
 from needlebench.agents.base import (
     Agent,
@@ -60,14 +61,7 @@ def test_a_run_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, mon
     cls = type(make_agent(agent))
     plain = cls.train
 
-    def killed(self, make_env, steps, callback, run_dir, start_step=0, demo_steps=0):
-        def cb(step, scalars=None):
-            if step == 41:  # just after the mark at 40 was checkpointed
-                raise KeyboardInterrupt
-            return callback(step, scalars)
-        return plain(self, make_env, steps, cb, run_dir, start_step, demo_steps)
-
-    monkeypatch.setattr(cls, "train", killed)
+    monkeypatch.setattr(cls, "train", killed_at(plain, 41))  # just after the mark at 40
     with pytest.raises(SystemExit, match="checkpoint at step 40"):
         train(agent, TASK, TINY, 0, tmp_path / "split", progress=False)
     monkeypatch.setattr(cls, "train", plain)
