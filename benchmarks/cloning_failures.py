@@ -16,13 +16,12 @@ from collections import Counter
 
 import numpy as np
 import torch
+from checkpoint_probe import PROBE_SEED  # same folder: run as a script
 
 from needlebench.agents.base import Agent
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory
 from needlebench.tasks.needle_pick import ACTION_NAMES
-
-PROBE_SEED = 3 * 10**12  # no training, demonstration or evaluation episode uses these
 
 
 def main() -> None:

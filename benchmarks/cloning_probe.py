@@ -14,20 +14,17 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from checkpoint_probe import PROBE_SEED  # same folder: run as a script
 
 from needlebench.agents.base import demo_seed, make_agent, parse_set
-from needlebench.agents.cloning.data import Labelled, labelled_episode
+from needlebench.agents.cloning.data import Labelled, label_demonstrations
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory, evaluate
 
-PROBE_SEED = 3 * 10**12  # no training, demonstration or evaluation episode uses these
-
 
 def collect(env, steps: int, seed: int, sets: bool = False) -> Labelled:
-    data, expert, k = Labelled(), ScriptedAgent(env), 0
-    while len(data) < steps:
-        labelled_episode(env, expert, data, seed + k, sets=sets)
-        k += 1
+    data = Labelled()
+    label_demonstrations(env, ScriptedAgent(env), data, steps, seed, sets)
     return data
 
 

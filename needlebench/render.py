@@ -95,15 +95,14 @@ def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
     on each frame. ``seed``: the first evaluation episode of its run by default; ``task``: its
     training task by default."""
     from .agents.base import Agent, read_run_record
+    from .protocols.runner import env_factory
     from .protocols.specs import get_protocol
-    from .tasks.wrappers import VirtualClutch
 
     record = read_run_record(checkpoint)
     agent = Agent.from_checkpoint(checkpoint)
     task = task or record["task"]
     seed = get_protocol(record["protocol"]).eval_seeds(record["seed"])[0] if seed is None else seed
-    env = gym.make(task, obs_mode=agent.obs_mode, render_mode="rgb_array")
-    env = VirtualClutch(env, agent.h_clutch) if agent.h_clutch else env
+    env = env_factory(task, agent, render_mode="rgb_array")()
     agent.bind(env)
     agent.reset()
     obs, _ = env.reset(seed=seed)

@@ -40,14 +40,25 @@ def default_preset() -> str:
     return "paper" if torch.cuda.is_available() else "cpu"
 
 
-def _dreamer_fields(preset: str, name: str = "dreamerfd") -> dict[str, Any]:
-    """The settable fields of variant ``name`` with ``preset``: overrides are typed, and
-    compared, against the variant's own values."""
-    from .dreamer.config import preset as get_preset
-
-    fields = get_preset(preset).replace(**DREAMER_VARIANTS[name]).to_dict()
+def _fields(cfg) -> dict[str, Any]:
+    """A config's settable fields (all but its preset name)."""
+    fields = cfg.to_dict()
     fields.pop("preset")
     return fields
+
+
+def _overlay(name: str, cfg, variant: dict, overrides: dict[str, Any] | None):
+    """Variant ``name``'s config: the preset ``cfg`` overlaid by ``variant``, then by
+    ``overrides`` typed and compared against the variant's own values; and those changes."""
+    cfg = cfg.replace(**variant)
+    changes = typed_overrides(name, _fields(cfg), overrides)
+    return cfg.replace(**changes), changes
+
+
+def _dreamer_fields(preset: str, name: str = "dreamerfd") -> dict[str, Any]:
+    from .dreamer.config import preset as get_preset
+
+    return _fields(get_preset(preset).replace(**DREAMER_VARIANTS[name]))
 
 
 def _dreamer(name: str):
@@ -56,10 +67,9 @@ def _dreamer(name: str):
         from .dreamer.agent import Dreamer
         from .dreamer.config import preset as get_preset
 
-        cfg = get_preset(preset or default_preset())
-        changes = typed_overrides(name, _dreamer_fields(cfg.preset, name), overrides)
-        agent = Dreamer(cfg.replace(**{**DREAMER_VARIANTS[name], **changes}), name=name,
-                        seed=seed, device=device)
+        cfg, changes = _overlay(name, get_preset(preset or default_preset()),
+                                DREAMER_VARIANTS[name], overrides)
+        agent = Dreamer(cfg, name=name, seed=seed, device=device)
         agent.overrides = changes
         return agent
     return build
@@ -110,9 +120,7 @@ register("ppo-state", AgentSpec(_ppo("ppo-state", "state"), _ppo_presets(), _ppo
 def _cloning_fields(preset: str, name: str = "bc") -> dict[str, Any]:
     from .cloning.config import PRESETS, VARIANTS
 
-    fields = PRESETS[preset].replace(**VARIANTS[name]).to_dict()
-    fields.pop("preset")
-    return fields
+    return _fields(PRESETS[preset].replace(**VARIANTS[name]))
 
 
 def _cloner(name: str):
@@ -121,10 +129,8 @@ def _cloner(name: str):
         from .cloning.agent import Cloner
         from .cloning.config import PRESETS, VARIANTS
 
-        preset = preset or "cpu"
-        changes = typed_overrides(name, _cloning_fields(preset, name), overrides)
-        agent = Cloner(PRESETS[preset].replace(**{**VARIANTS[name], **changes}), name=name,
-                       seed=seed, device=device)
+        cfg, changes = _overlay(name, PRESETS[preset or "cpu"], VARIANTS[name], overrides)
+        agent = Cloner(cfg, name=name, seed=seed, device=device)
         agent.overrides = changes
         return agent
     return build

@@ -21,6 +21,11 @@ def executed_action(action: int, step: int, h_clutch: int) -> int:
     return IDLE if step < h_clutch else action
 
 
+def executed(action: int, info: dict) -> int:
+    """What a step carried out, as recorded: idle where the clutch held ``action`` back."""
+    return IDLE if info.get("clutch_engaged") else action
+
+
 class Collector:
     """Runs ``env`` and records its episodes in ``replay`` (``obs_mode`` picks the image)."""
 
@@ -36,8 +41,7 @@ class Collector:
              ) -> tuple[Any, float, bool, bool, dict]:
         """Step ``action``; ``good``: the actions that were as good (a demonstrator's ties)."""
         obs, reward, terminated, truncated, info = self.env.step(action)
-        executed = IDLE if info.get("clutch_engaged") else action
-        self.replay.add(make_step(obs, self.obs_mode, executed, reward,
+        self.replay.add(make_step(obs, self.obs_mode, executed(action, info), reward,
                                   last=terminated or truncated, terminal=terminated, good=good))
         return obs, float(reward), terminated, truncated, info
 

@@ -33,10 +33,11 @@ from .specs import PROTOCOLS, Protocol, get_protocol
 log = logging.getLogger(__name__)
 
 
-def env_factory(task: str, agent: Agent) -> Callable[[], gym.Env]:
-    """Environments with the agent's observations and Virtual Clutch."""
+def env_factory(task: str, agent: Agent, **kwargs: Any) -> Callable[[], gym.Env]:
+    """Environments with the agent's observations and Virtual Clutch (``kwargs``: more
+    arguments of the env, e.g. ``render_mode``)."""
     def make() -> gym.Env:
-        env = gym.make(task, obs_mode=agent.obs_mode)
+        env = gym.make(task, obs_mode=agent.obs_mode, **kwargs)
         return VirtualClutch(env, agent.h_clutch) if agent.h_clutch else env
     return make
 

@@ -29,7 +29,7 @@ from ..collector import executed_action
 from ..replay import observation_arrays
 from ..scripted import ScriptedAgent
 from .config import CloningConfig
-from .data import Labelled, labelled_episode
+from .data import Labelled, label_demonstrations, labelled_episode
 from .nets import N_PREV, PolicyNet, random_shift
 
 log = logging.getLogger(__name__)
@@ -158,11 +158,8 @@ class Cloner(Agent):
     def _clone_demos(self, env, expert: ScriptedAgent, demo_steps: int) -> None:
         log.info("demonstrations: collecting %d steps with the scripted demonstrator",
                  demo_steps)
-        episodes = 0
-        while len(self.data) < demo_steps:
-            labelled_episode(env, expert, self.data, demo_seed(self.seed) + episodes,
-                             sets=self.cfg.bc_set)
-            episodes += 1
+        episodes = label_demonstrations(env, expert, self.data, demo_steps, demo_seed(self.seed),
+                                        self.cfg.bc_set)
         log.info("demonstrations: %d steps in %d episodes; cloning: %d updates",
                  len(self.data), episodes, self.cfg.bc_updates)
         log.info("cloning: loss %.3f", self.fit(self.cfg.bc_updates))

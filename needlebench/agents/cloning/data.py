@@ -13,6 +13,7 @@ import numpy as np
 
 from ...atomic import atomic_path
 from ...tasks.needle_pick import IDLE
+from ..collector import executed
 from ..replay import action_mask
 
 KEYS = ("obs", "first", "prev", "label", "good")
@@ -98,9 +99,20 @@ def labelled_episode(env, expert, data: Labelled, seed: int, policy=None, beta: 
             if beta < 1 and rng.random() >= beta:
                 action = policy.choose()
         obs, reward, terminated, truncated, info = env.step(action)
-        prev = IDLE if info.get("clutch_engaged") else action
+        prev = executed(action, info)
         total, length, done = total + float(reward), length + 1, terminated or truncated
         if on_step is not None:
             on_step({"return": total, "length": length, "success": bool(info["is_success"])}
                     if done else None)
     return length
+
+
+def label_demonstrations(env, expert, data: Labelled, steps: int, seed: int,
+                         sets: bool = False) -> int:
+    """Add demonstrator episodes from reset seeds ``seed``, ``seed + 1``, ... to ``data`` until
+    it holds at least ``steps`` steps; returns how many episodes that took."""
+    episodes = 0
+    while len(data) < steps:
+        labelled_episode(env, expert, data, seed + episodes, sets=sets)
+        episodes += 1
+    return episodes
