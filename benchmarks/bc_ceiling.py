@@ -25,6 +25,7 @@ import torch.nn.functional as F
 import needlebench  # noqa: F401
 from needlebench.agents.demos import collect_demos
 from needlebench.agents.dreamer.nets import MLP, ConvEncoder, scale_image
+from needlebench.seeds import PROBE_SEED
 from needlebench.tasks.needle_pick import N_ACTIONS
 from needlebench.tasks.wrappers import VirtualClutch
 
@@ -88,7 +89,7 @@ def main() -> None:
         train_exact = float((train_pred == y[train_idx[:len(test_idx)]]).float().mean())
         env, wins = make_env(), 0
         for k in range(args.episodes):
-            obs, _ = env.reset(seed=1_000_000 + k)
+            obs, _ = env.reset(seed=PROBE_SEED + k)
             done = False
             while not done:
                 image = scale_image(obs)[None]

@@ -25,9 +25,8 @@ from needlebench.agents.dreamer.agent import WM_ACTIONS
 from needlebench.agents.dreamer.nets import scale_image
 from needlebench.agents.replay import Replay
 from needlebench.protocols.runner import env_factory, evaluate
+from needlebench.seeds import PROBE_SEED
 from needlebench.tasks.needle_pick import IDLE
-
-PROBE_SEED = 3 * 10**12  # no training, demonstration or evaluation episode uses these
 
 
 def cloning_accuracy(agent, demos: Replay) -> tuple[float, float, int]:

@@ -16,11 +16,11 @@ from collections import Counter
 
 import numpy as np
 import torch
-from checkpoint_probe import PROBE_SEED  # same folder: run as a script
 
 from needlebench.agents.base import Agent
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory
+from needlebench.seeds import PROBE_SEED
 from needlebench.tasks.needle_pick import ACTION_NAMES
 
 

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from checkpoint_probe import PROBE_SEED  # same folder: run as a script
 
-from needlebench.agents.base import demo_seed, make_agent, parse_set
+from needlebench.agents.base import make_agent, parse_set
 from needlebench.agents.cloning.data import Labelled, label_demonstrations
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory, evaluate
+from needlebench.seeds import PROBE_SEED, demo_seed
 
 
 def collect(env, steps: int, seed: int, sets: bool = False) -> Labelled:

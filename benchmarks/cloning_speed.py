@@ -10,12 +10,12 @@ import argparse
 import time
 
 import torch
-from checkpoint_probe import PROBE_SEED  # same folder: run as a script
 
 from needlebench.agents.base import make_agent, parse_set
 from needlebench.agents.cloning.data import Labelled, labelled_episode
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory
+from needlebench.seeds import PROBE_SEED
 
 
 class _Timed:

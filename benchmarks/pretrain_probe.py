@@ -18,14 +18,15 @@ import tempfile
 import time
 
 import torch
-from checkpoint_probe import PROBE_SEED, cloning_accuracy, greedy_and_sampled
+from checkpoint_probe import cloning_accuracy, greedy_and_sampled
 
 import needlebench  # noqa: F401
-from needlebench.agents.base import demo_seed, make_agent, parse_set
+from needlebench.agents.base import make_agent, parse_set
 from needlebench.agents.demos import collect_demos
 from needlebench.agents.replay import Replay
 from needlebench.protocols.runner import env_factory
 from needlebench.protocols.specs import PROTOCOLS
+from needlebench.seeds import PROBE_SEED, demo_seed
 
 
 def main() -> None:

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from conftest import killed_at
 
-from needlebench.agents.base import Agent, make_agent, training_seed
+from needlebench.agents.base import Agent, make_agent
 from needlebench.agents.cloning.nets import random_shift
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
+from needlebench.seeds import training_seed
 from needlebench.tasks.needle_pick import IDLE
 from needlebench.tasks.wrappers import VirtualClutch
 

@@ -317,7 +317,9 @@ def test_every_table_has_a_supervision_column_and_groups_rows_by_it(full):
                      ["privileged", "scripted"]]  # LABELS order, whatever the agents' names
     assert _cells(family[1])[:2] == ["demos", "bc"]  # an old file: supervision by the rule
     assert _cells(family[-1])[0] == "reward+demos" and "paper" in family[-1]
-    assert "| Heldout-Straight |" in family[0] and len(_cells(family[0])) == 3 + 2 + 10 + 2
+    assert "| Heldout-Straight |" in family[0] and len(_cells(family[0])) == 3 + 2 + 10 + 3
+    assert all(_cells(rows[0])[-1] == "replay" for rows in sections)
+    assert all(_cells(r)[-1] in ("unverified", "—") for rows in sections for r in rows[2:])
     assert '<td data-sort="4.0">expert</td>' in html  # the sort follows LABELS too
 
 

@@ -34,11 +34,12 @@ class Recorder(RandomAgent):
     def train(self, make_env, steps, callback, run_dir, start_step=0, demo_steps=0):
         Recorder.calls.append(("train", start_step, steps))
         env = make_env()
-        env.reset(seed=self.seed)
+        obs, _ = env.reset(seed=self.seed)
         for t in range(start_step, steps):
-            _, _, te, tr, _ = env.step(self.act(None))
+            obs, _, te, tr, _ = env.step(self.act(obs))
             if te or tr:
-                env.reset()
+                obs, _ = env.reset()
+                self.reset()
             if Recorder.interrupt_at is not None and t + 1 == Recorder.interrupt_at:
                 Recorder.interrupt_at = None
                 raise KeyboardInterrupt

@@ -2,18 +2,12 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from conftest import killed_at
 
-from needlebench.agents.base import (
-    Agent,
-    agent_specs,
-    demo_seed,
-    make_agent,
-    training_seed,
-    write_run_record,
-)
+from needlebench.agents.base import Agent, agent_specs, make_agent, write_run_record
 from needlebench.agents.dreamer.config import PRESETS as DREAMER_PRESETS
 from needlebench.agents.ppo import PPOAgent
 from needlebench.agents.random import RandomAgent
@@ -22,6 +16,7 @@ from needlebench.protocols import results, runner
 from needlebench.protocols.digest import checkpoint_digest
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
+from needlebench.seeds import demo_seed, training_seed
 
 TINY = Protocol("test-runs", "test-sized", train_steps=60, eval_every=20, eval_episodes=2)
 TASK = "NeedlePick-Standard-v0"
@@ -70,13 +65,17 @@ def test_a_run_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, mon
     assert [ep["seed"] for e in whole for ep in e["episodes"]] == TINY.eval_seeds(0) * 3
 
 
-def test_random_agent_checkpoints_its_random_state(tmp_path):
+def test_random_agent_episodes_replay_alone():
+    first, second = np.zeros(5, np.float32), np.ones(5, np.float32)
+
+    def episode(agent, obs):
+        agent.reset()
+        return [agent.act(obs) for _ in range(30)]
+
     a = RandomAgent(seed=5)
-    [a.act(None) for _ in range(7)]
-    a.save(tmp_path)
-    b = RandomAgent(seed=5)
-    b.load(tmp_path)
-    assert [a.act(None) for _ in range(20)] == [b.act(None) for _ in range(20)]
+    a_first, a_second = episode(a, first), episode(a, second)
+    assert episode(RandomAgent(seed=5), second) == a_second != a_first
+    assert episode(RandomAgent(seed=6), second) != a_second
 
 
 def test_training_seeds_are_pure_and_never_evaluation_seeds():
@@ -159,18 +158,18 @@ def test_results_carry_the_digest_of_their_checkpoint(tmp_path, monkeypatch):
     ckpt = next(tmp_path.glob("random-*/checkpoint"))
     assert results.problems(data) == []
     assert data["checkpoint"] == checkpoint_digest(ckpt)  # the final checkpoint's, after step 60
-    assert data["checkpoint"]["files"] == len([p for p in ckpt.rglob("*") if p.is_file()]) >= 3
+    assert data["checkpoint"]["files"] == len([p for p in ckpt.rglob("*") if p.is_file()]) >= 2
     assert json.loads((ckpt / "run.json").read_text())["step"] == 60
     monkeypatch.setitem(PROTOCOLS, "paper-robustness", Protocol(
         "paper-robustness", "test", 0, 0, 1, eval_tasks=(TASK,)))
     evaluated = json.loads(evaluate_checkpoint(ckpt, "paper-robustness", tmp_path).read_text())
     assert evaluated["checkpoint"] == data["checkpoint"] and results.problems(evaluated) == []
-    rng = ckpt / "rng.json"
-    raw = bytearray(rng.read_bytes())
+    meta = ckpt / "agent.json"
+    raw = bytearray(meta.read_bytes())
     raw[-2] ^= 1  # one byte of one file
-    rng.write_bytes(bytes(raw))
+    meta.write_bytes(bytes(raw))
     assert checkpoint_digest(ckpt)["sha256"] != data["checkpoint"]["sha256"]
-    rng.rename(ckpt / "rng2.json")  # a renamed file too
+    meta.rename(ckpt / "agent2.json")  # a renamed file too
     assert checkpoint_digest(ckpt)["sha256"] != data["checkpoint"]["sha256"]
     bad = dict(data, checkpoint={"sha256": "x" * 64, "files": 3})
     assert any(p.startswith("schema: checkpoint/sha256") for p in results.problems(bad))

@@ -130,30 +130,12 @@ def check_checkpoint(directory: Path, name: str) -> dict:
 RUN_RECORD = "run.json"
 
 
-def training_seed(seed: int, episode: int) -> int:
-    """The reset seed of training episode ``episode`` of agent seed ``seed``.
-
-    A pure function of both, so a resumed run starts its next episode from a seed of its own
-    run; in [2**32, 2**33), so never an evaluation or demonstration seed.
-    """
-    import numpy as np
-
-    return 2**32 + int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
-
-
 def same_config(current: dict, saved: dict, added: dict) -> bool:
     """Whether a checkpoint's ``saved`` config is ``current``: equal on every saved field, and
     every field it lacks one of ``added`` (fields added since) at its earlier behaviour."""
     missing = set(current) - set(saved)
     return (set(saved) <= set(current) and all(current[k] == saved[k] for k in saved)
             and all(k in added and current[k] == added[k] for k in missing))
-
-
-def demo_seed(seed: int) -> int:
-    """The reset seed of the first demonstration episode of agent seed ``seed`` (episode k uses
-    ``demo_seed(seed) + k``): at least 2**33, a million apart per seed, so no two training seeds
-    share demonstrations and none is an evaluation or training seed."""
-    return 2**33 + 1_000_000 * seed
 
 
 def write_run_record(directory: str | os.PathLike, agent: Agent, **run: Any) -> Path:

@@ -2,35 +2,31 @@
 
 from __future__ import annotations
 
-import json
-import os
-from pathlib import Path
-
 import numpy as np
 
+from ..seeds import acting_stream, episode_key
 from ..tasks.needle_pick import N_ACTIONS
 from .base import Agent
 
 
 class RandomAgent(Agent):
+    """Uniform actions from :func:`~needlebench.seeds.acting_stream`: an episode is a pure
+    function of the agent's seed and the episode's first observation, so it replays alone."""
+
     name = "random"
     obs_mode = "state"
     supervision = "none"
 
     def __init__(self, seed: int = 0) -> None:
         super().__init__(seed)
-        self.rng = np.random.default_rng(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self.key, self.t = None, 0
 
     def act(self, obs) -> int:
-        return int(self.rng.integers(N_ACTIONS))
-
-    def save(self, directory: str | os.PathLike) -> None:
-        """The random state goes with the checkpoint, so a resumed run acts as one that ran on."""
-        from ..atomic import write_atomic
-
-        super().save(directory)
-        write_atomic(Path(directory) / "rng.json", json.dumps(self.rng.bit_generator.state))
-
-    def load(self, directory: str | os.PathLike) -> None:
-        super().load(directory)
-        self.rng.bit_generator.state = json.loads((Path(directory) / "rng.json").read_text())
+        if self.key is None:
+            self.key = episode_key(obs)
+        self.t += 1
+        stream = acting_stream(self.seed, self.key, self.t)
+        return int(np.random.default_rng(stream).integers(N_ACTIONS))

@@ -119,3 +119,15 @@ def steps_to_half(runs: list[Record]) -> Cell:
     if hit is None:
         return Cell("never" + reached, float("inf"))
     return Cell(f"{hit:,}{reached}", hit)
+
+
+def replay_cell(runs: list[Record]) -> Cell:
+    """``replay-verified k/k`` (episodes replayed from the runs' checkpoints, all matched;
+    ``, r of n runs`` when some runs have no record), or ``unverified``. Sorted by the share of
+    verified runs."""
+    done = [r.verification for r in runs if r.verification is not None]
+    if not done:
+        return Cell("unverified", 0.0)
+    k = sum(v["matched"] for v in done)
+    part = "" if len(done) == len(runs) else f", {len(done)} of {len(runs)} runs"
+    return Cell(f"replay-verified {k}/{k}{part}", len(done) / len(runs))

@@ -1,4 +1,5 @@
-"""``needlebench leaderboard submit|build|validate``: one line per problem, non-zero on failure.
+"""``needlebench leaderboard submit|build|validate|verify``: one line per problem, non-zero on
+failure.
 
 A ``--dir`` that is no writable folder raises :class:`ValueError` (the console script's one
 line, exit 2).
@@ -56,8 +57,33 @@ def _validate(args: argparse.Namespace) -> int:
     return 1 if problems else 0
 
 
+def _verify(args: argparse.Namespace) -> int:
+    from .verify import Mismatch, verify
+
+    if args.threads is not None:
+        if args.threads < 1:
+            raise ValueError(f"--threads must be at least 1, got {args.threads}")
+        import torch
+
+        torch.set_num_threads(args.threads)
+    try:
+        done = verify(args.file, args.checkpoint, args.episodes, args.dir, device=args.device)
+    except Mismatch as exc:
+        print(f"{args.file}: not verified: {exc}", file=sys.stderr)
+        return 1
+    for e in done.episodes:
+        print(f"  {e['task']:34s} seed {e['seed']}: success {e['success']}, return "
+              f"{e['return']}, length {e['length']}: as in the file")
+    n = len(done.episodes)
+    where = (f"record: {done.record}" if done.record else
+             f"not a submission of {args.dir}: no record written")
+    print(f"{args.file}: replay-verified {n}/{n}; {where}")
+    return 0
+
+
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``leaderboard`` with ``submit``, ``build`` and ``validate`` to a CLI's subparsers."""
+    """Add ``leaderboard`` with ``submit``, ``build``, ``validate`` and ``verify`` to a CLI's
+    subparsers."""
     lb = subparsers.add_parser("leaderboard", help="submit results, check and build the pages")
     sub = lb.add_subparsers(dest="leaderboard_command", required=True)
     s = sub.add_parser("submit", help="check a results file and add it to the submissions")
@@ -72,3 +98,13 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     v = sub.add_parser("validate", help="list every problem of every submission")
     v.add_argument("--dir", default="leaderboard", help="leaderboard folder")
     v.set_defaults(func=_validate)
+    r = sub.add_parser("verify", help="replay a results file's episodes from its checkpoint and "
+                       "record that they match")
+    r.add_argument("file", help="a results file (a submission, for a record to be written)")
+    r.add_argument("--checkpoint", required=True, help="the checkpoint the file evaluated")
+    r.add_argument("--episodes", type=int, default=10,
+                   help="episodes to replay, drawn from the file across its tasks (default 10)")
+    r.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
+    r.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    r.set_defaults(func=_verify)

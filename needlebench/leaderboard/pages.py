@@ -42,7 +42,11 @@ LEGEND = ("Cells with several seeds give the interquartile mean (IQM) of per-see
           f"that a run of the row's agent beats a run of {REFERENCE} (same protocol and task; "
           f"ties count half), averaged over tasks; — where no {REFERENCE} submission exists. "
           "Rows are grouped by supervision, what the row learns from: "
-          + "; ".join(f"{k}: {v}" for k, v in SUPERVISION.items()) + ".")
+          + "; ".join(f"{k}: {v}" for k, v in SUPERVISION.items()) + ". Replay: "
+          "\"replay-verified k/k\" where `needlebench leaderboard verify` rebuilt the agent "
+          "from the checkpoint the file names (its SHA-256) and replayed k of its episodes, all "
+          "as the file has them (a record in verifications/); \"unverified\" where no "
+          "checkpoint was checked.")
 #: The evaluation protocols' sections: (protocol, title, column labels, the paper's values).
 EVAL_SECTIONS = (
     ("paper-transfer", "Transfer (paper-transfer)", NEEDLE_LABELS, reported.TRANSFER),

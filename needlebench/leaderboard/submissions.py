@@ -17,6 +17,7 @@ from typing import NamedTuple
 from ..atomic import write_atomic
 from ..protocols.supervision import LABELS, supervision
 from .checks import MAX_BYTES, check_bytes, episodes_key
+from .verified import attach
 
 SUBMISSIONS = "submissions"
 
@@ -59,10 +60,13 @@ class RowKey(NamedTuple):
 
 @dataclass(frozen=True)
 class Record:
-    """One valid submission: its file name and parsed results."""
+    """One valid submission: its file name, parsed results, SHA-256 and verification record
+    (:mod:`.verified`; None: unverified)."""
 
     file: str
     data: dict
+    sha256: str = ""
+    verification: dict | None = None
 
     @property
     def group(self) -> RowKey:
@@ -128,7 +132,8 @@ def load_submissions(dir: str | os.PathLike = "leaderboard"
 
     Hidden files are ignored; a second file for the same run (agent, preset, overrides,
     protocol, task, seed) or with the same episodes is invalid, as is a file whose name is
-    not its canonical name.
+    not its canonical name. Each valid one carries its verification record; a record that
+    fails a rule (:mod:`.verified`) is a problem too.
     """
     sub = Path(dir) / SUBMISSIONS
     if not sub.is_dir():
@@ -156,10 +161,11 @@ def load_submissions(dir: str | os.PathLike = "leaderboard"
             if episodes:
                 found.append(_episodes_line(episodes))
             if not found:
-                records.append(Record(path.name, data))
+                records.append(Record(path.name, data, sha))
                 seen.add(records[-1])
         invalid += [(path.name, p) for p in found]
-    return records, invalid
+    records, bad = attach(dir, records)
+    return records, invalid + bad
 
 
 def validate(dir: str | os.PathLike = "leaderboard") -> list[str]:

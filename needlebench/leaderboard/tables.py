@@ -20,6 +20,7 @@ from .cells import (
     groups,
     improvement,
     reference,
+    replay_cell,
     steps_to_half,
     task_matrix,
 )
@@ -35,6 +36,7 @@ NEEDLE_LABELS = [task_label(t) for t in TRANSFER_TASKS]
 FAMILY_LABELS = [task_label(t) for t in FAMILY_TASKS]
 NOISE_LABELS = ["noise 0", "noise 0.1", "noise 0.5"]
 NAME_HEADERS = ["supervision", "agent", "preset"]
+REPLAY_HEADER = "replay"  # cells.replay_cell: episodes replayed from the checkpoints
 
 
 @dataclass(frozen=True)
@@ -71,7 +73,7 @@ def training_table(records: list[Record]) -> Table:
                 Cell(protocol), Cell(task), Cell(str(len(runs)), len(runs)),
                 eval_estimate([r.data["evaluations"][-1] for r in runs]).cell(),
                 eval_estimate(best).cell(), steps_to_half(runs),
-                improvement(runs, ref, final)], False))
+                improvement(runs, ref, final), replay_cell(runs)], False))
     quick = PROTOCOLS["quick-train"].train_steps
     curve = reported.curve_until(quick)
     top = max(curve, key=lambda point: point[1])
@@ -81,14 +83,14 @@ def training_table(records: list[Record]) -> Table:
         Cell(f"{curve[-1][1]:.2f} (reported, {quick // 1000}k steps)", curve[-1][1]),
         Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]),
         Cell(f"{half // 1000}k (beyond {quick // 1000}k)", half)]
-        + [Cell("—")], True))
+        + [Cell("—")] * 2, True))
     for label, value_text, value in reported.TRAIN:
         rows.append((_paper_cells(label) + [Cell("paper-train"), Cell(TRANSFER_TASKS[0]),
                                             Cell("paper"), Cell(value_text, value)]
-                     + [Cell("—")] * 3, True))
+                     + [Cell("—")] * 4, True))
     return Table("Training", [*NAME_HEADERS, "protocol", "task", "seeds", "final success",
                               "best success", "steps to 50% (IQM curve)",
-                              f"P(final > {REFERENCE})"], rows)
+                              f"P(final > {REFERENCE})", REPLAY_HEADER], rows)
 
 
 def eval_table(records: list[Record], protocol: str, title: str, labels: list[str],
@@ -102,12 +104,13 @@ def eval_table(records: list[Record], protocol: str, title: str, labels: list[st
         ref = reference(rows_of, protocol, key.task)
         rows.append((_name_cells(key) + [Cell(key.task), Cell(str(len(runs)), len(runs))]
                      + cells + [estimate(task_matrix(runs, tasks)).cell(), improvement(
-                         runs, ref, lambda rs: task_matrix(rs, tasks))], False))
+                         runs, ref, lambda rs: task_matrix(rs, tasks)), replay_cell(runs)],
+                     False))
     rows.append((_paper_cells("DreamerfD") + [Cell(TRANSFER_TASKS[0]), Cell("paper")]
                  + [Cell(f"{paper[t]:.2f}", paper[t]) if t in paper else Cell("—")
-                    for t in tasks] + [Cell("—")] * 2, True))
+                    for t in tasks] + [Cell("—")] * 3, True))
     return Table(title, [*NAME_HEADERS, "trained on", "seeds", *labels,
-                         "IQM over all", f"P(> {REFERENCE})"], rows)
+                         "IQM over all", f"P(> {REFERENCE})", REPLAY_HEADER], rows)
 
 
 def md_escape(text: str) -> str:

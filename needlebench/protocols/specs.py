@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from ..seeds import eval_seeds
 from ..tasks.registry import HELDOUT_TASKS
 
 TRANSFER_TASKS = tuple(f"NeedlePick-{n}-v0" for n in
@@ -11,7 +12,6 @@ TRANSFER_TASKS = tuple(f"NeedlePick-{n}-v0" for n in
 FAMILY_TASKS = TRANSFER_TASKS + tuple(HELDOUT_TASKS)  # the paper's needles, then held-out ones
 ROBUSTNESS_TASKS = ("NeedlePick-Standard-v0", "NeedlePick-Standard-Noise10-v0",
                     "NeedlePick-Standard-Noise50-v0")
-EVAL_SEED_BASE = 1_000_000  # evaluation episodes never share seeds with training
 
 
 @dataclass(frozen=True)
@@ -35,8 +35,7 @@ class Protocol:
 
     def eval_seeds(self, train_seed: int) -> list[int]:
         """The same evaluation episodes at every mark, distinct per training seed."""
-        base = EVAL_SEED_BASE + 10_000 * train_seed
-        return [base + k for k in range(self.eval_episodes)]
+        return eval_seeds(train_seed, self.eval_episodes)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -14,7 +14,6 @@ the round's ``round_updates`` updates on everything labelled so far: the same up
 from __future__ import annotations
 
 import logging
-import zlib
 from collections import deque
 from pathlib import Path
 
@@ -23,8 +22,9 @@ import torch
 import torch.nn.functional as F
 
 from ...atomic import atomic_path
+from ...seeds import acting_stream, demo_seed, episode_key, training_seed
 from ...tasks.needle_pick import IDLE
-from ..base import Agent, Callback, EnvFactory, check_checkpoint, demo_seed, training_seed
+from ..base import Agent, Callback, EnvFactory, check_checkpoint
 from ..collector import executed_action
 from ..replay import observation_arrays
 from ..scripted import ScriptedAgent
@@ -244,10 +244,10 @@ class Memory:
         frame = np.ascontiguousarray(obs, dtype)
         if not self.frames:
             self.frames.extend([frame] * self.frames.maxlen)
-            self.key = zlib.crc32(frame.tobytes())
+            self.key = episode_key(frame)
         self.frames.appendleft(frame)
         self.prev, self.t = prev, self.t + 1
 
     def choose(self) -> int:
-        stream = np.random.SeedSequence([self.agent.seed, self.key, self.t])
+        stream = acting_stream(self.agent.seed, self.key, self.t)
         return self.agent.action(np.stack(self.frames), self.prev, stream)

@@ -20,16 +20,9 @@ import torch
 import torch.nn.functional as F
 
 from ...atomic import atomic_path
+from ...seeds import acting_stream, demo_seed, episode_key, training_seed
 from ...tasks.needle_pick import N_ACTIONS
-from ..base import (
-    Agent,
-    Callback,
-    EnvFactory,
-    check_checkpoint,
-    demo_seed,
-    same_config,
-    training_seed,
-)
+from ..base import Agent, Callback, EnvFactory, check_checkpoint, same_config
 from ..collector import Collector, executed_action
 from ..demos import collect_demos
 from ..replay import Replay, observation_arrays
@@ -59,7 +52,7 @@ class Dreamer(Agent):
         self._replay: Replay | None = None  # the training replay (its size is checkpointed)
         self._resume_episodes: int | None = None  # replay episodes of the loaded checkpoint
         self._state = None  # acting state: (latent, previous action, step)
-        self._episodes = 0  # episodes acted in (seeds the evaluation samples)
+        self._key = 0  # the evaluation episode's key (seeds its samples)
 
     def config(self) -> dict:
         return self.cfg.to_dict()
@@ -83,7 +76,6 @@ class Dreamer(Agent):
 
     def reset(self) -> None:
         self._state = None
-        self._episodes += 1
 
     def _tensor_obs(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
         image, scalars = observation_arrays(obs, self.obs_mode)
@@ -119,16 +111,19 @@ class Dreamer(Agent):
         sample as in training (``cfg.eval_sample``). Latents are sampled, as in DreamerV2's
         evaluation, unless ``cfg.eval_state_mean``.
 
-        Samples come from a stream seeded by (agent seed, episode, step), so an evaluation is
-        reproducible and leaves the training random state alone.
+        Samples come from :func:`~needlebench.seeds.acting_stream` (agent seed, the episode's
+        first observation, step), so each episode replays alone and the training random state
+        is left alone.
         """
         cfg = self.cfg
         sample_latent = not cfg.eval_state_mean
         if not (cfg.eval_sample or sample_latent):
             action, self._state = self._policy(obs, self._state, sample=False)
             return action
+        if self._state is None:
+            self._key = episode_key(obs)
         step = 0 if self._state is None else self._state[2]
-        seed = np.random.SeedSequence([self.seed, self._episodes, step]).generate_state(1)[0]
+        seed = acting_stream(self.seed, self._key, step).generate_state(1)[0]
         devices = [self.device] if self.device.type == "cuda" else []
         with torch.random.fork_rng(devices=devices):
             torch.manual_seed(int(seed))

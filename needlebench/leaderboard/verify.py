@@ -1,0 +1,150 @@
+"""Replay a results file's episodes from its checkpoint: ``needlebench leaderboard verify``.
+
+The checkpoint must be the one the file names (its :mod:`digest
+<needlebench.protocols.digest>`); the agent is rebuilt from it alone and replays K of the
+file's episodes at the checkpoint's step (a training run keeps its last mark's checkpoint),
+drawn by a stream seeded by the file's SHA-256, spread over its tasks. Success and length must
+be equal, the return within :data:`RETURN_TOLERANCE`. When every one matches and the file is a
+submission of the leaderboard, a record of what was replayed, and where, is written to
+``<dir>/verifications/<submission name>``; a mismatch names the episode and writes nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_atomic
+from ..protocols.digest import checkpoint_digest
+from ..protocols.results import environment
+from .checks import MAX_BYTES, check_bytes
+from .submissions import SUBMISSIONS, canonical_name
+from .verified import RECORD_SCHEMA, RETURN_TOLERANCE, VERIFICATIONS
+
+
+class Mismatch(ValueError):
+    """A replay that disagrees with the file, or a checkpoint that is not the file's."""
+
+
+@dataclass(frozen=True)
+class Verified:
+    """What :func:`verify` replayed: the episodes, and the record written (None: none)."""
+
+    episodes: list[dict]
+    record: Path | None
+
+
+def draw(data: dict, sha256: str, step: int, k: int) -> list[dict]:
+    """Up to ``k`` episodes (``task``, ``seed`` and the file's outcome) of the evaluations at
+    ``step``, taken in turn from each task in an order seeded by ``sha256``."""
+    rng = np.random.default_rng(int(sha256[:16], 16))
+    pools = []
+    for ev in data["evaluations"]:
+        if ev["step"] == step:
+            episodes = sorted(ev["episodes"], key=lambda e: e["seed"])
+            pools.append([dict(e, task=ev["task"]) for e in rng.permutation(episodes).tolist()])
+    picked = []
+    while len(picked) < k and any(pools):
+        picked += [pool.pop(0) for pool in pools if pool][:k - len(picked)]
+    return picked
+
+
+def _read(file: Path) -> tuple[dict, str]:
+    try:
+        with file.open("rb") as f:
+            raw = f.read(MAX_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"cannot read {str(file)!r}: {exc.strerror or exc}") from None
+    data, found = check_bytes(raw)
+    if found:
+        raise ValueError(f"{file.name}: {found[0]}")
+    return data, hashlib.sha256(raw).hexdigest()
+
+
+def _same(file: dict, replay: dict) -> bool:
+    return (file["success"] == replay["success"] and file["length"] == replay["length"]
+            and abs(file["return"] - replay["return"]) <= RETURN_TOLERANCE)
+
+
+def _outcome(e: dict) -> str:
+    return f"success={e['success']}, return={e['return']}, length={e['length']}"
+
+
+def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int = 10,
+           dir: str | os.PathLike = "leaderboard", device: str | None = None) -> Verified:
+    """Replay ``episodes`` of ``file``'s episodes from ``checkpoint`` (see the module).
+
+    :class:`Mismatch` for a checkpoint that is not the file's or an episode that replays
+    otherwise; :class:`ValueError` for a file or checkpoint that cannot be read.
+    """
+    import torch
+
+    from ..agents.base import Agent, read_run_record
+    from ..protocols.runner import check_device, env_factory, evaluate
+
+    file, checkpoint = Path(file), Path(checkpoint)
+    if not file.is_file():
+        raise ValueError(f"{str(file)!r} is not a results file")
+    if episodes < 1:
+        raise ValueError(f"--episodes must be at least 1, got {episodes}")
+    check_device(device)
+    data, sha = _read(file)
+    if "checkpoint" not in data:
+        raise ValueError(f"{file.name} records no checkpoint digest (written before needlebench "
+                         "recorded one): rerun it to verify it")
+    digest = checkpoint_digest(checkpoint)
+    if digest != data["checkpoint"]:
+        raise Mismatch(f"checkpoint {str(checkpoint)!r} has digest {digest['sha256'][:16]}… "
+                       f"({digest['files']} files); {file.name} names "
+                       f"{data['checkpoint']['sha256'][:16]}… ({data['checkpoint']['files']} "
+                       "files): not the checkpoint it evaluated")
+    step = read_run_record(checkpoint)["step"]
+    picked = draw(data, sha, step, episodes)
+    if not picked:
+        raise Mismatch(f"{file.name} has no evaluation at step {step}, its checkpoint's")
+    agent = Agent.from_checkpoint(checkpoint, device=device)
+    replayed = []
+    for task in dict.fromkeys(e["task"] for e in picked):
+        want = [e for e in picked if e["task"] == task]
+        env = env_factory(task, agent)()
+        try:
+            got = evaluate(agent, env, [e["seed"] for e in want])
+        finally:
+            env.close()
+        for w, g in zip(want, got):
+            if not _same(w, g):
+                raise Mismatch(f"{file.name}: {task} episode seed {w['seed']} at step {step}: "
+                               f"the file has {_outcome(w)}, the replay {_outcome(g)}")
+            replayed.append(dict(g, task=task))
+    name = canonical_name(data, sha)
+    if not (Path(dir) / SUBMISSIONS / name).is_file():
+        return Verified(replayed, None)
+    record = {"schema_version": RECORD_SCHEMA, "submission": name, "results_sha256": sha,
+              "checkpoint": digest, "step": step, "replayed": len(replayed),
+              "matched": len(replayed), "return_tolerance": RETURN_TOLERANCE,
+              "episodes": [{k: e[k] for k in ("task", "seed", "success", "return", "length")}
+                           for e in replayed],
+              "device": str(getattr(agent, "device", "cpu")),
+              "threads": torch.get_num_threads(), **_machine(),
+              "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    folder = Path(dir) / VERIFICATIONS
+    folder.mkdir(exist_ok=True)
+    path = write_atomic(folder / name, json.dumps(record, indent=1) + "\n")
+    return Verified(replayed, path)
+
+
+def _machine() -> dict:
+    """:func:`~needlebench.protocols.results.environment`, with the simulator's versions."""
+    from importlib.metadata import version
+
+    env = environment()
+    env["versions"].update({name: version(name) for name in ("numpy", "gymnasium", "pybullet")},
+                           platform=platform.platform())
+    return env
