@@ -26,7 +26,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "f6fb566"  # the update before issue 11 (two world-model passes, eager sampling)
-DEFAULT_UPDATES = {"tiny": 50, "small": 20, "cpu": 10, "paper": 3}
+DEFAULT_UPDATES = {"tiny": 50, "small": 20, "cpu": 10, "cpu-authors": 10, "paper": 3}
 
 
 def synthetic_replay(steps: int = 400, seed: int = 0):

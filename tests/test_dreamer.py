@@ -217,11 +217,12 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
     spec = Protocol("test-resume", "test-sized", train_steps=240, eval_every=120,
                     eval_episodes=1, demo_steps=30)
     monkeypatch.setitem(PROTOCOLS, spec.id, spec)
-    update = Dreamer.update
+    update, made = Dreamer.update, []
 
     def killed(self, *args):  # Ctrl-C in the update at step 180, after the mark at 120
-        if self.updates == 18:
+        if len(made) == 18:
             raise KeyboardInterrupt
+        made.append(1)
         return update(self, *args)
 
     monkeypatch.setattr(Dreamer, "update", killed)
@@ -239,7 +240,7 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
     calls = []
 
     def counted(self, *args):
-        calls.append(self.updates)
+        calls.append(self.ac.updates)  # critic steps so far: two per `authors` call
         return update(self, *args)
 
     monkeypatch.setattr(Dreamer, "update", counted)
@@ -247,8 +248,8 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
                             preset="tiny").read_text())
     assert [e["step"] for e in data["evaluations"]] == [120, 240]
     # 2 pretraining updates at step 10, then 1 every 10 steps: the rerun made only the 12 of
-    # steps 130-240, starting from the 13 restored with the checkpoint's weights.
-    assert calls == list(range(13, 25))
+    # steps 130-240, starting from the 13 (26 critic steps) restored with the checkpoint.
+    assert calls == list(range(26, 50, 2))
     after = {p.relative_to(run) for p in run.glob("*/ep-*.npz")}
     assert set(before) < after  # kept and added to, not collected again; the episodes after
     # the checkpoint were dropped, so the run learnt from no more steps than it counts
@@ -283,7 +284,8 @@ def test_evaluation_samples_are_reproducible_and_leave_training_rng_alone():
     state = torch.get_rng_state()
     assert episode(agent) == first
     assert torch.equal(torch.get_rng_state(), state)
-    assert episode(agent) != first  # the next episode draws other samples
+    assert episode(agent) == first  # keyed by the episode, not by how many came before
+    assert episode(sampling(2)) != first  # another agent seed draws other samples
     mean = make_agent("dreamerfd", preset="tiny", seed=1)
     mean.cfg = mean.cfg.replace(eval_state_mean=True)
     assert episode(mean) == episode(mean)
@@ -307,7 +309,9 @@ def test_evaluation_is_greedy_by_default():
 
 
 @pytest.mark.parametrize("name, check", [
-    ("dreamerv2", lambda c: not c.demos and c.bc == 0 and c.obs == "mixed"),
+    ("dreamerv2", lambda c: c.demos and c.demos_in_replay and c.bc == 0 and c.obs == "mixed"
+     and c.h_clutch == 6),
+    ("dreamerv2-no-demos", lambda c: not c.demos and c.bc == 0 and c.obs == "mixed"),
     ("dreamerfd-no-bc", lambda c: c.bc == 0 and c.demos),
     ("dreamerfd-no-actor-grad", lambda c: c.reinforce == 0 and c.bc == 1),
     ("dreamerfd-no-dsa", lambda c: c.obs == "mixed" and c.demos),

@@ -1,5 +1,5 @@
-"""The fast update computes what the reference does: one world-model pass over both batches
-(``fused_update``) against one pass per batch, with the latent samples fixed by noise."""
+"""The fused update computes what the reference does: one world-model pass over both batches
+against one pass per batch, with the latent samples fixed by noise."""
 
 import sys
 from pathlib import Path
@@ -14,10 +14,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from dreamer_speed import synthetic_replay  # noqa: E402
 
 
+def per_batch_losses(wm, batches, noise):
+    """The reference: :meth:`WorldModel.losses` one source at a time."""
+    out, posts = {}, {}
+    for name in batches:
+        terms, post = type(wm).losses(wm, {name: batches[name]}, {name: noise[name]})
+        out.update(terms)
+        posts.update(post)
+    return out, posts
+
+
 def _pair(seed: int = 3, preset: str = "tiny"):
-    cfg = PRESETS[preset]
-    return (Dreamer(cfg.replace(fused_update=True), seed=seed),
-            Dreamer(cfg.replace(fused_update=False), seed=seed))
+    cfg = PRESETS[preset].replace(update="fused")
+    fast, ref = Dreamer(cfg, seed=seed), Dreamer(cfg, seed=seed)
+    ref.wm.losses = lambda batches, noise: per_batch_losses(ref.wm, batches, noise)
+    return fast, ref
 
 
 def test_one_pass_and_two_passes_give_the_same_losses_on_a_fixed_batch():

@@ -195,8 +195,8 @@ def test_reported_rows_come_from_the_paper_only(tmp_path):
     pages.build(d)
     md = (d / "README.md").read_text()
     marked = [line for line in md.splitlines() if reported.MARKER in line]
-    # three training rows (one the authors' curve), paper- and family-transfer, robustness
-    assert len(marked) == 6
+    # four training rows (two of the authors' curve), paper- and family-transfer, robustness
+    assert len(marked) == 7
     assert (d / "index.html").read_text().count("<tr class=paper>") == 6
 
 

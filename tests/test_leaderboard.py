@@ -342,8 +342,9 @@ def test_missing_figures_are_said(tmp_path):
     assert "No paper-transfer submissions yet" in md and "No paper-robustness" in md
     assert "No family-transfer submissions yet" in md
     assert "| reward | ppo | default | quick-train |" in md and "| — | — |" in md  # no dreamerfd
-    # paper-train has no submission: its figure shows the authors' curve alone.
+    # paper-early and paper-train have no submission: their figures show the authors' curve.
     assert sorted(p.name for p in (d / "figures").iterdir()) == [
+        "curves--paper-early--NeedlePick-Standard-v0.svg",
         "curves--paper-train--NeedlePick-Standard-v0.svg",
         "curves--quick-train--NeedlePick-Standard-v0.svg"]
 
@@ -432,8 +433,8 @@ def test_browser_renders_tables_and_figures(full, tmp_path):
         pytest.skip("chromium is not installed")
     dom = browser.dump_dom(full / "index.html")
     # head, runs, paper: training, paper-transfer, family-transfer, paper-robustness
-    assert dom.count("<tr") == (1 + 4 + 3) + (1 + 2 + 1) + (1 + 1 + 1) + (1 + 1 + 1)
-    assert dom.count("<img") == 5 and "dreamerfd" in dom
+    assert dom.count("<tr") == (1 + 4 + 4) + (1 + 2 + 1) + (1 + 1 + 1) + (1 + 1 + 1)
+    assert dom.count("<img") == 6 and "dreamerfd" in dom
     png = browser.screenshot(full / "index.html", tmp_path / "shot.png")
     head = png.read_bytes()[:24]
     assert head[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", head[16:24]) == (1200, 1600)

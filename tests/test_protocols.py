@@ -160,6 +160,7 @@ def test_results_record_supervision(good_file):
 @pytest.mark.parametrize("name, config, label", [
     ("random", {}, "none"), ("scripted", {}, "privileged"), ("ppo", {}, "reward"),
     ("ppo-state", {}, "privileged"), ("dreamerv2", {"demos": False}, "reward"),
+    ("dreamerv2", {}, "reward+demos"), ("dreamerv2-no-demos", {"demos": False}, "reward"),
     ("dreamerfd", {"demos": True}, "reward+demos"), ("dreamerfd-no-dsa", {}, "reward+demos"),
     ("dreamerfd", {"demos": False}, "reward"), ("bc", {"obs": "dsa"}, "demos"),
     ("bc", {"obs": "state"}, "privileged"), ("dagger", {"obs": "mixed"}, "expert"),

@@ -307,6 +307,7 @@ def test_a_checkpoint_saved_before_a_field_existed_still_loads(tmp_path):
 # Per agent name: a field (the one its variant changes, where it is a variant) set with --set.
 SET_FIELDS = {
     "dreamerfd": ("bc", "0.5", 0.5), "dreamerv2": ("bc", "1.0", 1.0),
+    "dreamerv2-no-demos": ("demos", "true", True),
     "dreamerfd-no-bc": ("bc", "1.0", 1.0), "dreamerfd-no-actor-grad": ("reinforce", "1", 1.0),
     "dreamerfd-no-dsa": ("obs", "dsa", "dsa"), "dreamerfd-no-clutch": ("h_clutch", "6", 6),
     "bc": ("dagger", "true", True), "dagger": ("dagger", "false", False),

@@ -99,14 +99,20 @@ def test_a_swapped_checkpoint_fails_on_the_digest(tmp_path):
         verify(path, copy)
 
 
-def test_a_file_without_a_digest_is_refused_in_one_line(tmp_path, capsys):
+def test_a_file_without_a_digest_is_tied_to_its_checkpoint_by_the_replay_alone(tmp_path):
     path, ckpt = _run(tmp_path)
+    _, other = _run(tmp_path, seed=1)
     data = json.loads(path.read_text())
-    del data["checkpoint"]
+    del data["checkpoint"]  # as files written before results carried a digest
     old = tmp_path / "old.json"
     old.write_text(json.dumps(data))
-    assert main(["leaderboard", "verify", str(old), "--checkpoint", str(ckpt)]) == 2
-    assert "records no checkpoint digest" in capsys.readouterr().err
+    sub = _submitted(tmp_path, old)
+    with pytest.raises(Mismatch, match="the file has success"):  # another policy's episodes
+        verify(sub, other, episodes=4, dir=tmp_path / "lb")
+    record = json.loads(verify(sub, ckpt, episodes=4, dir=tmp_path / "lb").record.read_text())
+    assert record["checkpoint"] is None and record["replayed_from"]["sha256"]
+    [rec] = subs.load_submissions(tmp_path / "lb")[0]
+    assert "replay-verified 4/4; 1 without a digest" in render([rec])["README.md"].decode()
 
 
 def test_cli_verifies_and_fails_with_one_line(tmp_path, capsys):

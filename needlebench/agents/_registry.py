@@ -26,7 +26,11 @@ register("scripted", AgentSpec(_plain(ScriptedAgent)))
 # DreamerfD and its variants: (overrides of the preset) per name.
 DREAMER_VARIANTS = {
     "dreamerfd": {},
-    "dreamerv2": {"demos": False, "bc": 0.0, "obs": "mixed", "h_clutch": 0},
+    # The authors' DreamerV2 baseline (their Dreamer.yaml): BC weight 0 and the scalar inputs;
+    # their demonstrations stay in the replay, with their batch's updates, and the clutch.
+    "dreamerv2": {"bc": 0.0, "obs": "mixed"},
+    # DreamerV2 with no demonstrations at all (the reward alone), image and scalars.
+    "dreamerv2-no-demos": {"demos": False, "bc": 0.0, "obs": "mixed", "h_clutch": 0},
     "dreamerfd-no-bc": {"bc": 0.0},
     "dreamerfd-no-actor-grad": {"reinforce": 0.0},
     "dreamerfd-no-dsa": {"obs": "mixed"},

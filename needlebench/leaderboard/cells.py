@@ -123,11 +123,20 @@ def steps_to_half(runs: list[Record]) -> Cell:
 
 def replay_cell(runs: list[Record]) -> Cell:
     """``replay-verified k/k`` (episodes replayed from the runs' checkpoints, all matched;
-    ``, r of n runs`` when some runs have no record), or ``unverified``. Sorted by the share of
-    verified runs."""
+    ``, r of n runs`` when some runs have no record; ``; d without a digest`` for files that
+    name no checkpoint), or ``unverified``. Sorted by the share of verified runs."""
     done = [r.verification for r in runs if r.verification is not None]
     if not done:
         return Cell("unverified", 0.0)
     k = sum(v["matched"] for v in done)
     part = "" if len(done) == len(runs) else f", {len(done)} of {len(runs)} runs"
+    bare = sum(v["checkpoint"] is None for v in done)
+    part += f"; {bare} without a digest" if bare else ""
     return Cell(f"replay-verified {k}/{k}{part}", len(done) / len(runs))
+
+
+def mean_over_marks(runs: list[Record]) -> Cell:
+    """Each run's success averaged over its evaluation marks, aggregated across seeds."""
+    means = np.array([[np.mean([e["success_rate"] for e in r.data["evaluations"]])]
+                      for r in runs])
+    return estimate(means).cell()

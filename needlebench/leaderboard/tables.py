@@ -19,6 +19,7 @@ from .cells import (
     final,
     groups,
     improvement,
+    mean_over_marks,
     reference,
     replay_cell,
     steps_to_half,
@@ -36,6 +37,7 @@ NEEDLE_LABELS = [task_label(t) for t in TRANSFER_TASKS]
 FAMILY_LABELS = [task_label(t) for t in FAMILY_TASKS]
 NOISE_LABELS = ["noise 0", "noise 0.1", "noise 0.5"]
 NAME_HEADERS = ["supervision", "agent", "preset"]
+CURVE_PROTOCOLS = ("paper-early", "quick-train")  # rows of the authors' curve up to their end
 REPLAY_HEADER = "replay"  # cells.replay_cell: episodes replayed from the checkpoints
 
 
@@ -72,24 +74,26 @@ def training_table(records: list[Record]) -> Table:
             rows.append((_name_cells(key) + [
                 Cell(protocol), Cell(task), Cell(str(len(runs)), len(runs)),
                 eval_estimate([r.data["evaluations"][-1] for r in runs]).cell(),
-                eval_estimate(best).cell(), steps_to_half(runs),
+                eval_estimate(best).cell(), mean_over_marks(runs), steps_to_half(runs),
                 improvement(runs, ref, final), replay_cell(runs)], False))
-    quick = PROTOCOLS["quick-train"].train_steps
-    curve = reported.curve_until(quick)
-    top = max(curve, key=lambda point: point[1])
     half = next(s for s, v in reported.CURVE if v >= 0.5)
-    rows.append((_paper_cells("DreamerfD, the authors' curve at 20k") + [
-        Cell("quick-train"), Cell(reported.CURVE_TASK), Cell("1"),
-        Cell(f"{curve[-1][1]:.2f} (reported, {quick // 1000}k steps)", curve[-1][1]),
-        Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]),
-        Cell(f"{half // 1000}k (beyond {quick // 1000}k)", half)]
-        + [Cell("—")] * 2, True))
+    for protocol in CURVE_PROTOCOLS:
+        steps = PROTOCOLS[protocol].train_steps
+        curve = reported.curve_until(steps)
+        top = max(curve, key=lambda point: point[1])
+        mean = sum(v for _, v in curve) / len(curve)
+        rows.append((_paper_cells(f"DreamerfD, the authors' curve at {steps // 1000}k") + [
+            Cell(protocol), Cell(reported.CURVE_TASK), Cell("1"),
+            Cell(f"{curve[-1][1]:.2f} (reported, {steps // 1000}k steps)", curve[-1][1]),
+            Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]), Cell(f"{mean:.2f}", mean),
+            Cell(f"{half // 1000}k (beyond {steps // 1000}k)", half)]
+            + [Cell("—")] * 2, True))
     for label, value_text, value in reported.TRAIN:
         rows.append((_paper_cells(label) + [Cell("paper-train"), Cell(TRANSFER_TASKS[0]),
                                             Cell("paper"), Cell(value_text, value)]
-                     + [Cell("—")] * 4, True))
+                     + [Cell("—")] * 5, True))
     return Table("Training", [*NAME_HEADERS, "protocol", "task", "seeds", "final success",
-                              "best success", "steps to 50% (IQM curve)",
+                              "best success", "mean over marks", "steps to 50% (IQM curve)",
                               f"P(final > {REFERENCE})", REPLAY_HEADER], rows)
 
 

@@ -1,7 +1,8 @@
 """Verification records, ``<dir>/verifications/<submission name>``: what a replay confirmed.
 
 ``needlebench leaderboard verify`` writes them (:mod:`.verify`). Read back, a record must name
-a valid submission by its file name and SHA-256, carry that submission's checkpoint digest,
+a valid submission by its file name and SHA-256, carry that submission's checkpoint digest
+(null for a file that names none),
 and list episodes that are the submission's own (task, seed and outcome at the record's step),
 every one matched. A record that breaks a rule is a problem of the leaderboard, as an invalid
 submission is; a submission without one is shown as unverified.
@@ -40,7 +41,7 @@ def record_problem(record: Any, name: str, sha256: str, data: dict) -> str | Non
         return f"not a verification record (schema_version {RECORD_SCHEMA})"
     if record.get("submission") != name or record.get("results_sha256") != sha256:
         return "made for another file: its submission name or results_sha256 is not this one's"
-    if "checkpoint" not in data or record.get("checkpoint") != data["checkpoint"]:
+    if record.get("checkpoint") != data.get("checkpoint"):
         return "its checkpoint digest is not the submission's"
     episodes = record.get("episodes")
     if not isinstance(episodes, list) or not episodes:

@@ -1,8 +1,10 @@
 """Replay a results file's episodes from its checkpoint: ``needlebench leaderboard verify``.
 
 The checkpoint must be the one the file names (its :mod:`digest
-<needlebench.protocols.digest>`); the agent is rebuilt from it alone and replays K of the
-file's episodes at the checkpoint's step (a training run keeps its last mark's checkpoint),
+<needlebench.protocols.digest>`; a file written before results carried one names none, and
+only the replay ties it to the checkpoint: its record says so with ``"checkpoint": null``).
+The agent is rebuilt from the checkpoint alone and replays K of the file's episodes at the
+checkpoint's step (a training run keeps its last mark's checkpoint),
 drawn by a stream seeded by the file's SHA-256, spread over its tasks. Success and length must
 be equal, the return within :data:`RETURN_TOLERANCE`. When every one matches and the file is a
 submission of the leaderboard, a record of what was replayed, and where, is written to
@@ -96,11 +98,8 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
         raise ValueError(f"--episodes must be at least 1, got {episodes}")
     check_device(device)
     data, sha = _read(file)
-    if "checkpoint" not in data:
-        raise ValueError(f"{file.name} records no checkpoint digest (written before needlebench "
-                         "recorded one): rerun it to verify it")
     digest = checkpoint_digest(checkpoint)
-    if digest != data["checkpoint"]:
+    if "checkpoint" in data and digest != data["checkpoint"]:
         raise Mismatch(f"checkpoint {str(checkpoint)!r} has digest {digest['sha256'][:16]}… "
                        f"({digest['files']} files); {file.name} names "
                        f"{data['checkpoint']['sha256'][:16]}… ({data['checkpoint']['files']} "
@@ -127,8 +126,9 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     if not (Path(dir) / SUBMISSIONS / name).is_file():
         return Verified(replayed, None)
     record = {"schema_version": RECORD_SCHEMA, "submission": name, "results_sha256": sha,
-              "checkpoint": digest, "step": step, "replayed": len(replayed),
-              "matched": len(replayed), "return_tolerance": RETURN_TOLERANCE,
+              "checkpoint": data.get("checkpoint"), "replayed_from": digest, "step": step,
+              "replayed": len(replayed), "matched": len(replayed),
+              "return_tolerance": RETURN_TOLERANCE,
               "episodes": [{k: e[k] for k in ("task", "seed", "success", "return", "length")}
                            for e in replayed],
               "device": str(getattr(agent, "device", "cpu")),

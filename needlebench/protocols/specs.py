@@ -44,6 +44,9 @@ class Protocol:
 PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
     Protocol("paper-train", "the paper: 140k steps, 20 evaluation episodes every 2k, 8k demo "
              "steps", 140_000, 2_000, 20, 8_000),
+    Protocol("paper-early", "the first 6k steps of paper-train: 20 evaluation episodes at 2k, "
+             "4k and 6k, 8k demo steps (the authors' curve reads 0.095, 0.20, 0.10 there)",
+             6_000, 2_000, 20, 8_000),
     Protocol("paper-transfer", "a trained checkpoint on five needles, 100 episodes each",
              0, 0, 100, eval_tasks=TRANSFER_TASKS),
     Protocol("family-transfer", "a trained checkpoint on the five paper needles and every "

@@ -25,7 +25,7 @@ def expected(name: str, config: Mapping[str, Any]) -> str | None:
         return "privileged"
     if name == "ppo":
         return "reward"
-    if name == "dreamerv2" or name.startswith("dreamerfd"):
+    if name.startswith(("dreamerv2", "dreamerfd")):
         # As Dreamer.supervision: demonstrations unless the config turns them off.
         return "reward" if config.get("demos", True) is False else "reward+demos"
     if name in ("bc", "dagger"):

@@ -1,10 +1,11 @@
 """DreamerV2 and DreamerfD: the agent that owns a world model, an actor-critic and the replays.
 
-One training update (:meth:`Dreamer.update`): a policy batch (sampled from the policy's and,
-as in the authors' code, the demonstrations' episodes: ``cfg.demos_in_replay``) and, for
-DreamerfD, a demonstration batch; one world-model step on both (:mod:`.world_model`); one actor and one
-critic step in imagination from every posterior state of both, with behaviour cloning on the
-demonstrations (:mod:`.behavior`).
+One training update (:meth:`Dreamer.update`) takes a policy batch (sampled from the policy's
+and, as in the authors' code, the demonstrations' episodes: ``cfg.demos_in_replay``) and, for
+DreamerfD, a demonstration batch. ``cfg.update = "authors"`` (their train call): a world-model
+step on each batch (:mod:`.world_model`), then an actor and a critic step imagining from each
+batch's posteriors, with behaviour cloning on the demonstrations in both (:mod:`.behavior`).
+``"fused"``: one world-model step on both batches, one actor and critic step from all states.
 
 Actions inside the world model are 10-way one-hots: the 9 task actions plus idle, which is what
 the Virtual Clutch executes for the first ``h_clutch`` steps.
@@ -67,10 +68,6 @@ class Dreamer(Agent):
     @property
     def actor(self) -> torch.nn.Module:
         return self.ac.actor
-
-    @property
-    def updates(self) -> int:
-        return self.ac.updates
 
     # ------------------------------------------------------------ acting
 
@@ -149,21 +146,45 @@ class Dreamer(Agent):
         }
 
     def update(self, replay: Replay, demos: Replay | None = None) -> dict[str, float]:
-        """One world-model, actor and critic step; returns the losses."""
+        """One update of ``cfg.update``'s kind (see :class:`DreamerConfig`); the losses.
+
+        ``authors``: the second actor and critic step's metrics are prefixed ``demo_start/``;
+        ``model_loss`` is the two world-model steps' losses summed, as ``fused``'s.
+        The BC term of both actor steps uses the demonstration batch's posteriors from its
+        world-model step (the authors' code filters that batch again after the step).
+        """
         also = demos if self.cfg.demos_in_replay else None
         batches = {}
         if len(replay) + len(also or []) >= self.cfg.length:
             batches["policy"] = self._batch(replay, also)
         if demos is not None:
             batches["demo"] = self._batch(demos)
-        posts, metrics = self.wm.train_step(batches)
-        start = {k: torch.cat([p[k].detach().flatten(0, 1) for p in posts.values()])
-                 for k in next(iter(posts.values()))}
-        cont0 = torch.cat([(1 - b["is_terminal"]).flatten() for b in batches.values()])
-        demo = (posts["demo"], batches["demo"]) if demos is not None else None
-        metrics.update(self.ac.train_step(self.wm, start, cont0, demo))
+        if self.cfg.update == "fused":
+            posts, metrics = self.wm.train_step(batches)
+            demo = (posts["demo"], batches["demo"]) if demos is not None else None
+            metrics.update(self._behave(posts.values(), batches.values(), demo))
+        else:
+            posts, metrics, model_loss = {}, {}, []
+            for name, batch in batches.items():
+                post, m = self.wm.train_step({name: batch})
+                posts.update(post)
+                model_loss.append(m.pop("model_loss"))
+                metrics.update(m)
+            metrics["model_loss"] = sum(model_loss)  # as "fused": the sources' losses summed
+            demo = (posts["demo"], batches["demo"]) if demos is not None else None
+            for name in batches:
+                m = self._behave([posts[name]], [batches[name]], demo)
+                prefix = "" if name == next(iter(batches)) else "demo_start/"
+                metrics.update({prefix + k: v for k, v in m.items()})
         values = torch.stack([v.float() for v in metrics.values()]).tolist()  # one sync
         return dict(zip(metrics, values))
+
+    def _behave(self, posts, batches, demo) -> dict[str, torch.Tensor]:
+        """One actor and critic step imagining from every state of ``posts``."""
+        posts, batches = list(posts), list(batches)
+        start = {k: torch.cat([p[k].detach().flatten(0, 1) for p in posts]) for k in posts[0]}
+        cont0 = torch.cat([(1 - b["is_terminal"]).flatten() for b in batches])
+        return self.ac.train_step(self.wm, start, cont0, demo)
 
     def train(self, make_env: EnvFactory, steps: int, callback: Callback, run_dir: Path,
               start_step: int = 0, demo_steps: int = 0) -> None:
@@ -193,7 +214,8 @@ class Dreamer(Agent):
         collector = Collector(make_env(), self.obs_mode, replay)
         episode = replay.n_episodes  # finished episodes (a resumed run lost the one running)
         obs = collector.reset(training_seed(self.seed, episode))
-        state, pretrained = None, start_step > 0  # a resumed run has pretrained already
+        # A resumed run has pretrained already; without pretraining the first burst is as any.
+        state, pretrained = None, start_step > 0 or cfg.pretrain_updates == 0
         ret, length = 0.0, 0
         try:
             for t in range(start_step, steps):

@@ -6,6 +6,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+UPDATES = ("authors", "fused")
+
 
 @dataclass(frozen=True)
 class DreamerConfig:
@@ -62,9 +64,12 @@ class DreamerConfig:
     # about 65 % of its decisions have several; `benchmarks/demo_ties.py`) instead of the NLL of
     # the one it took (the paper's). The demonstrations then store those sets.
     bc_set: bool = False
-    # Implementation (the same numbers either way): one world-model pass over the policy and
-    # demonstration batches together (False: one pass per batch, the reference).
-    fused_update: bool = True
+    # One update (`Dreamer.update`). "authors": one train call of the authors' code: a world-
+    # model step on the policy batch, a second on the demonstration batch, an actor and critic
+    # step imagining from each batch's posteriors, both actor steps with the BC loss (two
+    # model, two actor, two critic steps). "fused": one world-model step on both batches in one
+    # pass, one actor and critic step imagining from all their posteriors.
+    update: str = "authors"
     preset: str = "paper"
 
     def __post_init__(self) -> None:
@@ -90,6 +95,8 @@ class DreamerConfig:
             raise ValueError("grad_clip must be positive, got 0")
         if self.obs not in ("dsa", "mixed"):
             raise ValueError(f"obs must be 'dsa' or 'mixed', got {self.obs!r}")
+        if self.update not in UPDATES:
+            raise ValueError(f"update must be one of {', '.join(UPDATES)}, got {self.update!r}")
 
     def replace(self, **changes) -> "DreamerConfig":
         return dataclasses.replace(self, **changes)
@@ -103,14 +110,16 @@ class DreamerConfig:
 ADDED_FIELDS = {"bc_set": False}
 
 PRESETS: dict[str, DreamerConfig] = {
-    "paper": DreamerConfig(),
+    # The authors' schedule: 100 train calls every 50 policy steps, none before the first
+    # (their `pretrain: 100` is read by no code).
+    "paper": DreamerConfig(pretrain_updates=0),
     # The earlier CPU preset (8-deep CNN, batches of 8, actor lr above the critic's): kept as the
     # throughput benchmark's configuration (`benchmarks/dreamer_speed.py --compare`) and as
     # `smoke`'s networks. Departs from the paper on purpose; `cpu` starves less.
     "small": DreamerConfig(
         deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
         batch=8, length=10, train_every=50, train_updates=15, pretrain_updates=1500,
-        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, preset="small",
+        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, update="fused", preset="small",
     ),
     # The 2-core CPU default for learning runs (quick-train): not starved like `small`, a
     # 16-deep CNN, batches of 16 × 10, the actor's learning rate below the critic's as in the
@@ -119,14 +128,21 @@ PRESETS: dict[str, DreamerConfig] = {
     "cpu": DreamerConfig(
         deter=128, stoch=16, classes=16, cnn_depth=16, units=128, layers=2,
         batch=16, length=10, train_every=50, train_updates=5, pretrain_updates=1000,
-        lr_model=1e-3, lr_critic=4e-4, lr_actor=2e-4, preset="cpu",
+        lr_model=1e-3, lr_critic=4e-4, lr_actor=2e-4, update="fused", preset="cpu",
+    ),
+    # `cpu`'s networks and batch at the authors' replay ratio: their update, 100 calls every 50
+    # policy steps, no pretraining (`benchmarks/dreamer_speed.py` measures its calls/s).
+    "cpu-authors": DreamerConfig(
+        deter=128, stoch=16, classes=16, cnn_depth=16, units=128, layers=2,
+        batch=16, length=10, train_every=50, train_updates=100, pretrain_updates=0,
+        lr_model=1e-3, lr_critic=4e-4, lr_actor=2e-4, preset="cpu-authors",
     ),
     # `needlebench run --protocol smoke` (the quick start): `small`'s networks, 50 pretraining
     # updates instead of 1,500 and 10 per 50 steps, so the pipeline runs end to end in a minute.
     "smoke": DreamerConfig(
         deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
         batch=8, length=10, train_every=50, train_updates=10, pretrain_updates=50,
-        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, preset="smoke",
+        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, update="fused", preset="smoke",
     ),
     # Tests: a few milliseconds per update.
     "tiny": DreamerConfig(

@@ -3,9 +3,9 @@
 Loss per sequence step: image NLL (unit-variance Normal), reward MSE, discount Bernoulli on
 γ·(1 − terminal), and DreamerV2's balanced KL. DreamerfD trains on a policy batch and a
 demonstration batch; each source's loss is its own mean, and the model loss is their sum.
-:meth:`WorldModel.train_step` computes both sources in one pass over the concatenated batch
-(``cfg.fused_update``) or, as the reference, one pass per source: the same numbers, because
-the latent samples are fixed by noise drawn per source beforehand.
+:meth:`WorldModel.train_step` steps on the sources it is given, in one pass over their
+concatenated batch: the numbers one pass per source gives, because the latent samples are fixed
+by noise drawn per source beforehand (``tests/test_dreamer_equivalence.py``).
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class WorldModel(nn.Module):
     def losses(self, batches: dict[str, Batch], noise: dict[str, torch.Tensor]
                ) -> tuple[dict[str, torch.Tensor], dict[str, State]]:
         """Per source: its terms' means and ``loss``; and its posteriors."""
-        if self.cfg.fused_update and len(batches) > 1:
+        if len(batches) > 1:
             sizes = [len(b["reward"]) for b in batches.values()]
             data = {k: torch.cat([b[k] for b in batches.values()]) for k in next(
                 iter(batches.values()))}
