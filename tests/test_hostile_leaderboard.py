@@ -197,7 +197,7 @@ def test_reported_rows_come_from_the_paper_only(tmp_path):
     marked = [line for line in md.splitlines() if reported.MARKER in line]
     # four training rows (two of the authors' curve), paper- and family-transfer, robustness
     assert len(marked) == 7
-    assert (d / "index.html").read_text().count("<tr class=paper>") == 6
+    assert (d / "index.html").read_text().count("<tr class=paper>") == 7
 
 
 @pytest.mark.parametrize("created", ["yesterday", "2024-02-30T00:00:00Z", "1970-01-01T00:00:00Z",

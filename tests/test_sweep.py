@@ -151,3 +151,18 @@ def test_ray_is_imported_lazily():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=False)
     assert proc.stdout.strip() == "False", proc.stderr
+
+
+def test_a_local_rays_workers_keep_the_drivers_priority():
+    import ray
+
+    from needlebench.sweep.driver import start_local
+
+    def niceness() -> int:
+        return os.nice(0)
+
+    start_local(ray, 1)
+    try:
+        assert ray.get(ray.remote(niceness).remote()) == os.nice(0)  # Ray's default: +15
+    finally:
+        ray.shutdown()

@@ -44,9 +44,10 @@ LEGEND = ("Cells with several seeds give the interquartile mean (IQM) of per-see
           "Rows are grouped by supervision, what the row learns from: "
           + "; ".join(f"{k}: {v}" for k, v in SUPERVISION.items()) + ". Replay: "
           "\"replay-verified k/k\" where `needlebench leaderboard verify` rebuilt the agent "
-          "from the checkpoint the file names (its SHA-256) and replayed k of its episodes, all "
-          "as the file has them (a record in verifications/); \"unverified\" where no "
-          "checkpoint was checked.")
+          "from the checkpoint whose SHA-256 the file names and replayed k of its episodes, all "
+          "as the file has them (a record in verifications/); \"without a digest\": files "
+          "written before results named their checkpoint, tied to it by the replay alone; "
+          "\"unverified\": no checkpoint was checked.")
 #: The evaluation protocols' sections: (protocol, title, column labels, the paper's values).
 EVAL_SECTIONS = (
     ("paper-transfer", "Transfer (paper-transfer)", NEEDLE_LABELS, reported.TRANSFER),

@@ -132,9 +132,10 @@ def run_sweep(grid: Grid, out: str | os.PathLike = "runs", *, address: str | Non
     if started_here:
         import logging
 
-        where = {"address": address} if address else {"num_cpus": num_cpus or os.cpu_count(),
-                                                       "include_dashboard": False}
-        ray.init(**where, log_to_driver=False, logging_level=logging.WARNING)
+        if address:
+            ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        else:
+            start_local(ray, num_cpus or os.cpu_count())
     try:
         return _follow(ray, grid, statuses, out, view, cpus_per_run, gpus_per_run,
                        max_retries, device, poll_s)
@@ -289,3 +290,13 @@ def summary(statuses: list[Status]) -> str:
         lines.append(f"  {agent:24s} {task:30s} {protocol:16s} {len(values)} seeds, {what} "
                      f"IQM {iqm(values):.2f} [{low:.2f}, {high:.2f}]")
     return "\n".join(lines)
+
+
+def start_local(ray, num_cpus: int) -> None:
+    """A local Ray whose workers keep the driver's priority: Ray nices its workers by 15, so
+    any other process on the machine starves the runs (measured here: 5 % of a core for each of
+    two runs beside one plain process on two cores)."""
+    import logging
+
+    ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
+             logging_level=logging.WARNING, _system_config={"worker_niceness": 0})
