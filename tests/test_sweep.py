@@ -154,15 +154,10 @@ def test_ray_is_imported_lazily():
 
 
 def test_a_local_rays_workers_keep_the_drivers_priority():
-    import ray
-
-    from needlebench.sweep.driver import start_local
-
-    def niceness() -> int:
-        return os.nice(0)
-
-    start_local(ray, 1)
-    try:
-        assert ray.get(ray.remote(niceness).remote()) == os.nice(0)  # Ray's default: +15
-    finally:
-        ray.shutdown()
+    code = ("import os, ray; from needlebench.sweep.driver import start_local; start_local(ray, 1)\n"
+            "def niceness():\n    return os.nice(0)\n"
+            "print(ray.get(ray.remote(niceness).remote()), os.nice(0)); ray.shutdown()")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=False)  # a Ray of its own: Ray's default niceness is 15
+    worker, driver = proc.stdout.split()[-2:]
+    assert worker == driver, proc.stderr
