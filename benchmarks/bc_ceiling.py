@@ -26,7 +26,7 @@ import needlebench  # noqa: F401
 from needlebench.agents.demos import collect_demos
 from needlebench.agents.dreamer.nets import MLP, ConvEncoder, scale_image
 from needlebench.seeds import PROBE_SEED
-from needlebench.tasks.needle_pick import N_ACTIONS
+from needlebench.tasks.actions import N_ACTIONS
 from needlebench.tasks.wrappers import VirtualClutch
 
 TASK, H_CLUTCH = "NeedlePick-Standard-v0", 6

@@ -26,7 +26,7 @@ from needlebench.agents.dreamer.nets import scale_image
 from needlebench.agents.replay import Replay
 from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.seeds import PROBE_SEED
-from needlebench.tasks.needle_pick import IDLE
+from needlebench.tasks.actions import IDLE
 
 
 def cloning_accuracy(agent, demos: Replay) -> tuple[float, float, int]:

@@ -21,7 +21,7 @@ from needlebench.agents.base import Agent
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory
 from needlebench.seeds import PROBE_SEED
-from needlebench.tasks.needle_pick import ACTION_NAMES
+from needlebench.tasks.actions import ACTION_NAMES
 
 
 def main() -> None:

@@ -13,7 +13,7 @@ from PIL import Image, ImageDraw
 from .agents.scripted import ScriptedAgent
 from .atomic import atomic_path
 from .tasks import dsa
-from .tasks.needle_pick import ACTION_NAMES
+from .tasks.actions import ACTION_NAMES
 
 PANELS = {"rgb": "camera RGB", "dsa": "RGB | depth | DSA channels 0, 1, 2"}
 

@@ -14,7 +14,7 @@ from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 from needlebench.seeds import training_seed
-from needlebench.tasks.needle_pick import IDLE
+from needlebench.tasks.actions import IDLE
 from needlebench.tasks.wrappers import VirtualClutch
 
 TINY = Protocol("test-cloning", "test-sized", train_steps=60, eval_every=20, eval_episodes=2,

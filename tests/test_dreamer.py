@@ -19,7 +19,7 @@ from needlebench.agents.dreamer.rssm import (
     straight_through_sample,
 )
 from needlebench.agents.replay import Replay, make_step
-from needlebench.tasks.needle_pick import IDLE
+from needlebench.tasks.actions import IDLE
 from needlebench.tasks.wrappers import VirtualClutch
 
 

@@ -4,8 +4,9 @@ import pytest
 
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.tasks import dsa
+from needlebench.tasks.actions import TOGGLE, X_MINUS, X_PLUS, Z_MINUS, Z_PLUS
 from needlebench.tasks.fsm import FSMState
-from needlebench.tasks.needle_pick import TOGGLE, X_MINUS, X_PLUS, Z_MINUS, Z_PLUS, NeedlePickEnv
+from needlebench.tasks.needle_pick import NeedlePickEnv
 from needlebench.tasks.wrappers import DSAObservation, MixedObservation, VirtualClutch
 
 

@@ -10,8 +10,7 @@ from conftest import run_episode
 import needlebench
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.tasks import fsm
-from needlebench.tasks.camera import GRIPPER, NEEDLE, PLANE
-from needlebench.tasks.needle_pick import (
+from needlebench.tasks.actions import (
     ACTION_NAMES,
     STATE_FIELDS,
     TOGGLE,
@@ -21,8 +20,9 @@ from needlebench.tasks.needle_pick import (
     YAW_MINUS,
     Z_MINUS,
     Z_PLUS,
-    NeedlePickEnv,
 )
+from needlebench.tasks.camera import GRIPPER, NEEDLE, PLANE
+from needlebench.tasks.needle_pick import NeedlePickEnv
 from needlebench.tasks.registry import TASKS
 
 
@@ -349,3 +349,14 @@ def test_user_mesh_task(tmp_path):
                for s in range(10))
     assert wins >= 7
     env.close()
+
+
+def test_the_pure_modules_start_no_pybullet():
+    """Replays, agents and the action constants import without the simulator."""
+    code = ("import sys, needlebench.agents, needlebench.agents.replay, needlebench.tasks.actions,"
+            " needlebench.agents.scripted, needlebench.agents.cloning.agent,"
+            " needlebench.agents.dreamer.agent; from needlebench.agents.base import agent_specs;"
+            " agent_specs(); print('pybullet' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=False)
+    assert proc.stdout.strip() == "False", proc.stderr

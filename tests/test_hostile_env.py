@@ -12,7 +12,8 @@ from gymnasium.error import ResetNeeded
 
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.tasks import fsm
-from needlebench.tasks.needle_pick import TOGGLE, YAW_MINUS, Z_PLUS, NeedlePickEnv
+from needlebench.tasks.actions import TOGGLE, YAW_MINUS, Z_PLUS
+from needlebench.tasks.needle_pick import NeedlePickEnv
 from needlebench.tasks.needles import MESH_LIMITS, make_needle, named_needle, tube_mesh
 from needlebench.tasks.wrappers import DSAObservation, VirtualClutch
 

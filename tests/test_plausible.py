@@ -18,7 +18,7 @@ from needlebench.protocols import results
 from needlebench.protocols.plausible import episode_problem
 from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.tasks import fsm
-from needlebench.tasks.needle_pick import X_PLUS
+from needlebench.tasks.actions import X_PLUS
 
 REPO = Path(__file__).resolve().parents[1]
 SUBMITTED = next((REPO / "leaderboard" / "submissions").glob(

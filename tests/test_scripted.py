@@ -4,15 +4,7 @@ import pytest
 from conftest import run_episode
 
 from needlebench.agents.scripted import ScriptedAgent, equally_good, plan
-from needlebench.tasks.needle_pick import (
-    TOGGLE,
-    X_MINUS,
-    Y_MINUS,
-    YAW_MINUS,
-    YAW_PLUS,
-    Z_MINUS,
-    Z_PLUS,
-)
+from needlebench.tasks.actions import TOGGLE, X_MINUS, Y_MINUS, YAW_MINUS, YAW_PLUS, Z_MINUS, Z_PLUS
 
 
 @pytest.mark.parametrize("task, floor", [

@@ -12,7 +12,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from ..tasks.needle_pick import IDLE
+from ..tasks.actions import IDLE
 from .replay import Replay, make_step
 
 

@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..atomic import write_atomic
-from ..tasks.needle_pick import IDLE
+from ..tasks.actions import IDLE
 from .collector import Collector
 from .replay import Replay
 from .scripted import ScriptedAgent

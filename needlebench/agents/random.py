@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..seeds import acting_stream, episode_key
-from ..tasks.needle_pick import N_ACTIONS
+from ..tasks.actions import N_ACTIONS
 from .base import Agent
 
 

@@ -18,10 +18,11 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..tasks import dsa
-from ..tasks.needle_pick import IDLE
+from ..tasks.actions import IDLE
+from ..tasks.fsm import FSMState
 
 KEYS = ("image", "scalars", "action", "good", "reward", "is_first", "is_last", "is_terminal")
-N_SCALARS = 1 + 4  # jaw closed, one-hot FSM state
+N_SCALARS = 1 + len(FSMState)  # jaw closed, one-hot FSM state
 
 
 def observation_arrays(obs, mode: str) -> tuple[np.ndarray, np.ndarray]:

@@ -26,8 +26,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..tasks.needle_pick import (
+from ..tasks.actions import (
     ACTIONS,
+    JAW_LENGTH_MM,
+    JAW_OPEN_RAD,
     N_ACTIONS,
     STEP_MM,
     STEP_YAW,
@@ -42,7 +44,6 @@ from ..tasks.needle_pick import (
     Z_MINUS,
     Z_PLUS,
 )
-from ..tasks.scene import JAW_LENGTH_MM, JAW_OPEN_RAD
 from .base import Agent
 
 MAX_OFFSET_MM = 1.2

@@ -32,16 +32,19 @@ off-axis projection.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from .camera import GRIPPER, NEEDLE, Camera, Frame, depth_to_uint8
+from .fsm import FSMState
+
+if TYPE_CHECKING:
+    from .camera import Camera, Frame
 
 OUT = 64
 ZOOM_MARGIN = 0.3
 MASK_SOURCES = ("color", "sim")
-N_FSM_STATES = 4
+N_FSM_STATES = len(FSMState)
 
 #: Colour segmentation: a pixel belongs to the needle (green) or the gripper (blue) when that
 #: channel is at least ``COLOR_MIN`` and exceeds both other channels by more than
@@ -61,6 +64,8 @@ def color_masks(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def masks(rgb: np.ndarray, segmentation: np.ndarray | None, source: str):
     if source == "sim":
+        from .camera import GRIPPER, NEEDLE  # the renderer's ids (imports PyBullet)
+
         return segmentation == NEEDLE, segmentation == GRIPPER
     return color_masks(rgb)
 
@@ -140,6 +145,8 @@ class FastSpotlight:
         self.full_size, self.probe_size = full_size, probe_size
 
     def _view(self, noise, size: int, box: Box | None = None):
+        from .camera import depth_to_uint8
+
         frame: Frame = self.camera.render(self.mask_source == "sim", size=size, box=box)
         depth = noise(depth_to_uint8(frame.depth_mm))
         needle, gripper = masks(frame.rgb, frame.segmentation, self.mask_source)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._pybullet import p
+from .actions import JAW_LENGTH_MM, JAW_OPEN_RAD
 from .needles import Needle
 
 SIM_PER_MM = 0.1  # simulator units per millimetre
@@ -27,8 +28,6 @@ TIME_STEP = 1.0 / 240.0
 SUBSTEPS = 8  # physics steps per environment step
 GRAVITY_MM = -9810.0  # mm / s^2
 
-JAW_LENGTH_MM = 10.0
-JAW_OPEN_RAD = np.radians(22.5)  # each jaw; 45° between them
 _JAW_THICK, _JAW_DEPTH = 1.0, 2.0  # mm, along the opening direction / the hinge axis
 _GRASP_TOLERANCE_MM = 0.1
 PLANE_HALF_MM = 100.0  # the plane is 200 × 200 mm, centred on the workspace

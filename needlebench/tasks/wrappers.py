@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import dsa
-from .needle_pick import TOGGLE
+from .actions import TOGGLE
 
 H_CLUTCH = 6
 

@@ -23,7 +23,7 @@ import torch.nn.functional as F
 
 from ...atomic import atomic_path
 from ...seeds import acting_stream, demo_seed, episode_key, training_seed
-from ...tasks.needle_pick import IDLE
+from ...tasks.actions import IDLE
 from ..base import Agent, Callback, EnvFactory, check_checkpoint
 from ..collector import executed_action
 from ..replay import observation_arrays

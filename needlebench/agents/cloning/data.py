@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ...atomic import atomic_path
-from ...tasks.needle_pick import IDLE
+from ...tasks.actions import IDLE
 from ..collector import executed
 from ..replay import action_mask
 

@@ -6,7 +6,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ...tasks.needle_pick import N_ACTIONS, STATE_FIELDS
+from ...tasks.actions import N_ACTIONS, STATE_FIELDS
 from .config import CloningConfig
 
 IMAGE_SHAPE = (64, 64, 3)

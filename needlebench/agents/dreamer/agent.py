@@ -22,7 +22,7 @@ import torch.nn.functional as F
 
 from ...atomic import atomic_path
 from ...seeds import acting_stream, demo_seed, episode_key, training_seed
-from ...tasks.needle_pick import N_ACTIONS
+from ...tasks.actions import N_ACTIONS
 from ..base import Agent, Callback, EnvFactory, check_checkpoint, same_config
 from ..collector import Collector, executed_action
 from ..demos import collect_demos
