@@ -3,6 +3,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -10,7 +11,9 @@ from needlebench.cli import main
 from needlebench.protocols.results import load, problems
 from needlebench.protocols.runner import train
 from needlebench.sweep import Grid, parse_seeds, read_grid, run_sweep, submit_new
-from needlebench.sweep.worker import KILL_ENV
+
+HOOKS = Path(__file__).with_name("sweep_hooks")  # its sitecustomize: the workers' kill hook
+KILL_ENV = "NEEDLEBENCH_SWEEP_TEST_KILL"
 
 SMOKE = {"agents": ("random", "scripted"), "seeds": "0-1", "protocol": "smoke"}
 
@@ -20,11 +23,15 @@ def kill_dir(tmp_path_factory):
     """One local Ray (2 CPUs) for the module; its workers see the test-only kill folder."""
     ray = pytest.importorskip("ray")
     folder = tmp_path_factory.mktemp("kill")
-    os.environ[KILL_ENV] = str(folder)  # the raylet started here passes it to its workers
+    saved = dict(os.environ)
+    os.environ[KILL_ENV] = str(folder)  # the raylet started here passes both to its workers
+    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(HOOKS),
+                                                             os.environ.get("PYTHONPATH")]))
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
     yield folder
     ray.shutdown()
-    del os.environ[KILL_ENV]
+    os.environ.clear()
+    os.environ.update(saved)
 
 
 @pytest.fixture(scope="module")
