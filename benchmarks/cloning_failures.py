@@ -17,9 +17,10 @@ from collections import Counter
 import numpy as np
 import torch
 
-from needlebench.agents.base import Agent
+from needlebench.agents.registry import from_checkpoint
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory
+from needlebench.rollout import rollout
 from needlebench.seeds import PROBE_SEED
 from needlebench.tasks.actions import ACTION_NAMES
 
@@ -32,7 +33,7 @@ def main() -> None:
     p.add_argument("--temperature", type=float, default=None)
     args = p.parse_args()
     torch.set_num_threads(1)
-    agent = Agent.from_checkpoint(args.checkpoint)
+    agent = from_checkpoint(args.checkpoint)
     if args.temperature is not None:
         agent.cfg = agent.cfg.replace(temperature=args.temperature)
     env = env_factory(args.task, agent)()
@@ -40,20 +41,23 @@ def main() -> None:
     confusion = np.zeros((9, 9), int)
     wins = 0
     for k in range(args.episodes):
-        obs, _ = env.reset(seed=PROBE_SEED + k)
         agent.reset()
-        wrong, done, t, info = Counter(), False, 0, {}
-        while not done:
+        wrong, t = Counter(), [0]
+
+        def act(obs, wrong=wrong, t=t) -> int:
             want, got = expert.act(), agent.act(obs)
             confusion[want, got] += 1
-            if want != got and t >= agent.h_clutch:
+            if want != got and t[0] >= agent.h_clutch:
                 wrong[(ACTION_NAMES[want], ACTION_NAMES[got])] += 1
-            obs, _, terminated, truncated, info = env.step(got)
-            done, t = terminated or truncated, t + 1
-        wins += info["is_success"]
+            t[0] += 1
+            return got
+
+        episode = rollout(env, act, PROBE_SEED + k)
+        wins += episode["success"]
         scene = env.unwrapped.scene
         top = ", ".join(f"{w}->{g} x{n}" for (w, g), n in wrong.most_common(2))
-        print(f"episode {k}: {'success' if info['is_success'] else 'failure'} in {t}, "
+        print(f"episode {k}: {'success' if episode['success'] else 'failure'} in "
+              f"{episode['length']}, "
               f"{sum(wrong.values())} disagreements ({top}); tip z {scene.tip[2]:.1f} mm, "
               f"jaw {'closed' if scene.jaw_closed else 'open'}")
     print(f"success {wins}/{args.episodes}")

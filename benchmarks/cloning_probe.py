@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from needlebench.agents.base import make_agent, parse_set
 from needlebench.agents.cloning.data import Labelled, label_demonstrations
+from needlebench.agents.registry import make_agent, parse_set
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.seeds import PROBE_SEED, demo_seed

@@ -13,6 +13,12 @@ For every decision of the demonstrator's episodes on each needle variant:
 own episodes, so before and after come from one command::
 
     python benchmarks/demo_ties.py [--episodes 40] [--baseline 781b6a6]
+
+``--success`` measures only the demonstrator's outcome instead: success rate and the median
+and longest successful episode, on reset seeds 0, 1, ... (``--tasks heldout`` adds every
+held-out needle)::
+
+    python benchmarks/demo_ties.py --success [--episodes 100] [--tasks heldout]
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ import numpy as np
 
 import needlebench  # noqa: F401
 from needlebench.agents import scripted
+from needlebench.agents.scripted import ScriptedAgent
+from needlebench.rollout import rollout
+from needlebench.tasks.registry import HELDOUT_TASKS
 
 TASKS = ("Standard", "Small", "Large", "Irregular1", "Irregular2")
 SIGMAS_MM = (0.1, 0.25, 0.5)
@@ -35,29 +44,38 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def measure(plan, task: str, episodes: int, rng: np.random.Generator) -> dict[str, float]:
     env = gym.make(f"NeedlePick-{task}-v0", obs_mode="state")
-    sizes, agree, steps = [], {s: 0 for s in SIGMAS_MM}, 0
-    for episode in range(episodes):
-        env.reset(seed=50_000 + episode)
-        done = False
-        while not done:
-            scene = env.unwrapped.scene
-            points, tangents = scene.needle_world()
-            needle = (points, tangents, scene.needle.arc_length, scene.needle.wire_radius)
-            tip, yaw = np.array(scene.tip, float), float(scene.yaw)
-            action = plan(tip, yaw, scene.jaw_closed, scene.grasped, *needle)
-            approaching = not (scene.jaw_closed or scene.grasped)
-            sizes.append(len(scripted.equally_good(tip, yaw, needle, plan)) if approaching else 1)
-            for sigma in SIGMAS_MM:
-                noisy = tip + rng.normal(0.0, sigma, 3)
-                agree[sigma] += plan(noisy, yaw, scene.jaw_closed, scene.grasped, *needle) == action
-            steps += 1
-            _, _, terminated, truncated, _ = env.step(action)
-            done = terminated or truncated
+    sizes, agree = [], {s: 0 for s in SIGMAS_MM}
+
+    def act(obs) -> int:
+        scene = env.unwrapped.scene
+        points, tangents = scene.needle_world()
+        needle = (points, tangents, scene.needle.arc_length, scene.needle.wire_radius)
+        tip, yaw = np.array(scene.tip, float), float(scene.yaw)
+        action = plan(tip, yaw, scene.jaw_closed, scene.grasped, *needle)
+        approaching = not (scene.jaw_closed or scene.grasped)
+        sizes.append(len(scripted.equally_good(tip, yaw, needle, plan)) if approaching else 1)
+        for sigma in SIGMAS_MM:
+            noisy = tip + rng.normal(0.0, sigma, 3)
+            agree[sigma] += plan(noisy, yaw, scene.jaw_closed, scene.grasped, *needle) == action
+        return action
+
+    steps = sum(rollout(env, act, 50_000 + episode)["length"] for episode in range(episodes))
     env.close()
     sizes = np.asarray(sizes)
     return {"decisions": steps, "tie_rate": float((sizes >= 2).mean()),
             "mean_set": float(sizes.mean()),
             **{f"agree_{s}": agree[s] / steps for s in SIGMAS_MM}}
+
+
+def success(task: str, episodes: int) -> str:
+    """The demonstrator's success, median and longest successful episode on ``task``."""
+    env = gym.make(task)
+    agent = ScriptedAgent(env)
+    runs = [rollout(env, agent.act, seed) for seed in range(episodes)]
+    env.close()
+    lengths = [r["length"] for r in runs if r["success"]]
+    return (f"{task:32s} {len(lengths) / episodes:8.2f} {np.median(lengths):13.0f} "
+            f"{max(lengths, default=0):10d}")
 
 
 def planner_at(rev: str):
@@ -75,7 +93,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--baseline", default=None, help="also measure this git revision's planner")
+    parser.add_argument("--success", action="store_true",
+                        help="only the demonstrator's success and episode lengths")
+    parser.add_argument("--tasks", nargs="+", default=[f"NeedlePick-{t}-v0" for t in TASKS],
+                        help="with --success: task ids, or 'heldout' for every held-out needle")
     args = parser.parse_args()
+    if args.success:
+        print(f"{'task':32s} {'success':>8s} {'median steps':>13s} {'max steps':>10s}")
+        for name in args.tasks:
+            for task in HELDOUT_TASKS if name == "heldout" else [name]:
+                print(success(task, args.episodes), flush=True)
+        return
     planners = {"current": scripted.plan}
     if args.baseline:
         planners = {args.baseline: planner_at(args.baseline), **planners}

@@ -1,15 +1,15 @@
 """DreamerfD training speed: gradient updates per second and policy-step latency per preset.
 
     python benchmarks/dreamer_speed.py [--presets tiny small cpu paper] [--device cpu|cuda]
-    python benchmarks/dreamer_speed.py --compare [--baseline f6fb566] [--rounds 3]
+    python benchmarks/dreamer_speed.py --compare [--baseline REV] [--rounds 3]
 
 Batches come from a small synthetic replay of DSA-shaped episodes (speed does not depend on
 content); an update includes the policy and demonstration batches, as in DreamerfD.
 
-``--compare`` checks the ``--baseline`` commit (default: the last commit before the faster
-update) out in a temporary git worktree and times it and this checkout alternately, each in a
-fresh process with the same preset, threads and update count, then prints the median
-updates/s of each and their ``ratio``.
+``--compare`` checks the ``--baseline`` revision (any commit; default ``HEAD``, so a change
+in the working tree is timed against the last commit) out in a temporary git worktree and
+times it and this checkout alternately, each in a fresh process with the same preset, threads
+and update count, then prints the median updates/s of each and their ``ratio``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BASELINE = "f6fb566"  # the update before issue 11 (two world-model passes, eager sampling)
 DEFAULT_UPDATES = {"tiny": 50, "small": 20, "cpu": 10, "cpu-authors": 10, "paper": 3}
 
 
@@ -137,7 +136,7 @@ def main() -> None:
                         help="torch threads (default: torch's own, one per core)")
     parser.add_argument("--compare", action="store_true",
                         help="time --baseline and this checkout alternately; print the ratio")
-    parser.add_argument("--baseline", default=BASELINE)
+    parser.add_argument("--baseline", default="HEAD", help="any git revision (default HEAD)")
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     if args.compare:

@@ -1,4 +1,6 @@
-"""Environment speed on one core: steps/s and reset time per observation mode.
+"""Environment speed on one core: steps/s and reset time per observation mode, DSA's fast
+spotlight beside its paper-exact path (one process, one after the other: their ratio holds on
+a noisy machine).
 
     python benchmarks/env_speed.py [--steps N]
 
@@ -21,6 +23,9 @@ CASES = [
     ("state", {"obs_mode": "state"}, 1.0),
     ("rgbd 128x128", {"obs_mode": "rgbd", "image_size": 128}, 0.2),
     ("rgbd 600x600", {"obs_mode": "rgbd", "image_size": 600}, 0.02),
+    ("dsa", {"obs_mode": "dsa"}, 0.4),  # the fast spotlight: an off-axis 64 x 64 render
+    ("dsa exact", {"obs_mode": "dsa", "dsa_renderer": "exact"}, 0.02),  # a 600 x 600 frame
+    ("mixed", {"obs_mode": "mixed"}, 0.4),
 ]
 
 
@@ -56,6 +61,7 @@ def main() -> None:
         results[name] = sps
         print(f"{name:14s} {sps:9.0f} {reset:9.2f}")
     print(f"ratio state / rgbd 600x600: {results['state'] / results['rgbd 600x600']:.0f}x")
+    print(f"ratio dsa / dsa exact: {results['dsa'] / results['dsa exact']:.1f}x")
 
 
 if __name__ == "__main__":

@@ -22,11 +22,12 @@ import torch.nn.functional as F
 from PIL import Image
 
 import needlebench  # noqa: F401
-from needlebench.agents.base import Agent, read_run_record
 from needlebench.agents.demos import collect_demos
 from needlebench.agents.dreamer.agent import WM_ACTIONS
 from needlebench.agents.dreamer.nets import scale_image
+from needlebench.agents.registry import from_checkpoint
 from needlebench.agents.replay import Replay
+from needlebench.agents.run_config import read_run_record
 from needlebench.protocols.runner import env_factory
 from needlebench.seeds import PROBE_SEED
 
@@ -52,7 +53,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--every", type=int, default=3)
     args = parser.parse_args()
-    agent = Agent.from_checkpoint(args.checkpoint, device="cpu")
+    agent = from_checkpoint(args.checkpoint, device="cpu")
     demos = Path(args.checkpoint).parent / "demos"
     with tempfile.TemporaryDirectory() as tmp:
         if not any(demos.glob("ep-*.npz")):

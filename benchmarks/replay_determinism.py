@@ -17,14 +17,15 @@ import argparse
 import torch
 
 import needlebench  # noqa: F401
-from needlebench.agents.base import Agent, read_run_record
+from needlebench.agents.registry import from_checkpoint
+from needlebench.agents.run_config import read_run_record
 from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.protocols.specs import get_protocol
 
 
 def episodes(checkpoint: str, n: int) -> list[dict]:
     record = read_run_record(checkpoint)
-    agent = Agent.from_checkpoint(checkpoint, device="cpu")
+    agent = from_checkpoint(checkpoint, device="cpu")
     env = env_factory(record["task"], agent)()
     try:
         return evaluate(agent, env, get_protocol(record["protocol"]).eval_seeds(record["seed"])[:n])

@@ -45,15 +45,24 @@ def _path(text: str) -> str:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from .agents.base import agent_specs
+    from .agents import AGENTS, resolve
     from .protocols.specs import PROTOCOLS
     from .tasks.registry import TASKS
+
+    if args.agent is not None:  # one agent's settable hyperparameters on its (default) preset
+        run, spec = resolve(args.agent, args.preset), AGENTS[args.agent]
+        fields = spec.fields(run.preset)
+        print(f"{args.agent}, preset {run.preset}: "
+              + ("no hyperparameters" if not fields else f"{len(fields)} settable with --set"))
+        for key, value in fields.items():
+            print(f"  {key:24s} {value!r}")
+        return 0
 
     print("tasks:")
     for task_id, kwargs in TASKS.items():
         print(f"  {task_id:34s} {', '.join(f'{k}={v}' for k, v in kwargs.items())}")
     print("agents:")
-    for name, spec in sorted(agent_specs().items()):
+    for name, spec in sorted(AGENTS.items()):
         presets = f"presets: {', '.join(spec.presets)}" if spec.presets else "no presets"
         print(f"  {name:34s} {spec.family}; {presets}")
     print("protocols:")
@@ -62,23 +71,15 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _threads(args: argparse.Namespace) -> None:
-    if args.threads is not None:
-        import torch
-
-        torch.set_num_threads(args.threads)
-
-
 def _run(args: argparse.Namespace) -> int:
     if sys.stderr.isatty():  # a transient status while torch loads (seconds); overwritten
         sys.stderr.write("needlebench: loading\r")
         sys.stderr.flush()
-    from .agents.base import parse_set
+    from .agents.registry import parse_set
     from .protocols.runner import train
 
-    _threads(args)
     path = train(args.agent, args.task, args.protocol, args.seed, args.out, preset=args.preset,
-                 device=args.device, overrides=parse_set(args.set))
+                 device=args.device, overrides=parse_set(args.set), threads=args.threads)
     return _report(path)
 
 
@@ -95,8 +96,8 @@ def _eval(args: argparse.Namespace) -> int:
     from .protocols.results import load
     from .protocols.runner import evaluate_checkpoint
 
-    _threads(args)
-    path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device)
+    path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device,
+                               threads=args.threads)
     data = load(path)
     for e in data["evaluations"]:
         print(f"  {e['task']:34s} success {e['success_rate']:.2f} ({e['n_episodes']} episodes)")
@@ -105,10 +106,8 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _demos(args: argparse.Namespace) -> int:
-    import gymnasium as gym
-
     from .agents.demos import collect_demos, export_minari
-    from .tasks.wrappers import VirtualClutch
+    from .tasks.wrappers import make_env
 
     if Path(args.out).exists() and not Path(args.out).is_dir():
         return _fail(f"demos: --out {args.out!r} is a file, not a directory")
@@ -116,8 +115,7 @@ def _demos(args: argparse.Namespace) -> int:
         return _fail("demos --minari needs Minari: pip install 'needlebench[minari]'")
 
     def make():
-        env = gym.make(args.task, obs_mode=args.obs_mode)
-        return VirtualClutch(env, args.h_clutch) if args.h_clutch else env
+        return make_env(args.task, args.obs_mode, args.h_clutch)
 
     replay = collect_demos(make, args.steps, Path(args.out), args.obs_mode, seed=args.seed)
     print(f"{len(replay)} demonstration steps in {replay.n_episodes} episodes -> {args.out}")
@@ -171,14 +169,18 @@ def _torch_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .agents.base import agent_specs
+    from .agents import AGENTS
     from .protocols.specs import PROTOCOLS
 
-    agents = sorted(agent_specs())
-    presets = sorted({p for spec in agent_specs().values() for p in spec.presets})
+    agents = sorted(AGENTS)
+    presets = sorted({p for spec in AGENTS.values() for p in spec.presets})
     parser = _Parser(prog="needlebench", description="needle-picking benchmark")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    sub.add_parser("list", help="list tasks, agents and protocols").set_defaults(func=_list)
+    ls = sub.add_parser("list", help="list tasks, agents and protocols, or one agent's "
+                        "settable hyperparameters (--agent)")
+    ls.add_argument("--agent", default=None, choices=agents)
+    ls.add_argument("--preset", default=None, choices=presets)
+    ls.set_defaults(func=_list)
 
     r = sub.add_parser("run", help="train an agent under a protocol and write a results file")
     r.add_argument("--agent", default="dreamerfd", choices=agents)

@@ -12,6 +12,7 @@ from PIL import Image, ImageDraw
 
 from .agents.scripted import ScriptedAgent
 from .atomic import atomic_path
+from .rollout import rollout
 from .tasks import dsa
 from .tasks.actions import ACTION_NAMES
 
@@ -51,20 +52,19 @@ def render_episode(task: str, out: str | os.PathLike, seed: int = 0, size: int =
 
         def frame(obs):
             return env.render()
-    agent = ScriptedAgent(env)
-    obs, _ = env.reset(seed=seed)
-    frames = [frame(obs)]
-    done, info, steps = False, {}, 0
-    while not done:
-        obs, _, terminated, truncated, info = env.step(agent.act())
+    agent, frames = ScriptedAgent(env), []
+
+    def act(obs) -> int:
         frames.append(frame(obs))
-        steps += 1
-        done = terminated or truncated
+        return agent.act()
+
+    episode = rollout(env, act, seed)
+    frames.append(frame(episode["last_obs"]))
     env.close()
     # DSA panels are wide: key frames stack down; camera frames side by side.
     _save(frames, Path(out), stack=0 if obs_mode == "dsa" else 1)
-    result = "success" if info.get("is_success") else "failure"
-    return f"{task} seed {seed}: {result} in {steps} steps -> {out}"
+    result = "success" if episode["success"] else "failure"
+    return f"{task} seed {seed}: {result} in {episode['length']} steps -> {out}"
 
 
 def _label(frame: np.ndarray, text: str) -> np.ndarray:
@@ -94,19 +94,19 @@ def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
     the camera frame beside the agent's image input (the three DSA channels), the action taken
     on each frame. ``seed``: the first evaluation episode of its run by default; ``task``: its
     training task by default."""
-    from .agents.base import Agent, read_run_record
+    from .agents.registry import from_checkpoint
+    from .agents.run_config import read_run_record
     from .protocols.runner import env_factory
     from .protocols.specs import get_protocol
 
     record = read_run_record(checkpoint)
-    agent = Agent.from_checkpoint(checkpoint)
+    agent = from_checkpoint(checkpoint)
     task = task or record["task"]
     seed = get_protocol(record["protocol"]).eval_seeds(record["seed"])[0] if seed is None else seed
     env = env_factory(task, agent, render_mode="rgb_array")()
     agent.bind(env)
     agent.reset()
-    obs, _ = env.reset(seed=seed)
-    frames, done, info, t = [], False, {}, 0
+    frames = []
 
     def frame(obs, text: str) -> np.ndarray:
         camera = np.asarray(Image.fromarray(env.render()).resize((size, size), Image.BILINEAR))
@@ -116,13 +116,14 @@ def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
             parts += [_gray(image[..., c], size) for c in range(3)]
         return _label(np.concatenate(parts, axis=1), text)
 
-    while not done:
+    def act(obs) -> int:
         action = agent.act(obs)
-        frames.append(frame(obs, f"step {t}: {ACTION_NAMES[action]}"))
-        obs, _, terminated, truncated, info = env.step(action)
-        done, t = terminated or truncated, t + 1
-    result = "success" if info.get("is_success") else "failure"
-    frames.append(frame(obs, f"step {t}: {result}"))
+        frames.append(frame(obs, f"step {len(frames)}: {ACTION_NAMES[action]}"))
+        return action
+
+    episode = rollout(env, act, seed)
+    t, result = episode["length"], "success" if episode["success"] else "failure"
+    frames.append(frame(episode["last_obs"], f"step {t}: {result}"))
     env.close()
     _save(frames, Path(out))
     return f"{agent.name} on {task} seed {seed}: {result} in {t} steps -> {out}"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import killed_at
 
-from needlebench.agents.base import Agent, make_agent
+from needlebench.agents import from_checkpoint, make_agent, resolve
 from needlebench.agents.cloning.nets import random_shift
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import train
@@ -38,7 +38,7 @@ def test_cloners_run_through_the_runner_and_rebuild_from_their_checkpoint(tmp_pa
     assert [e["step"] for e in data["evaluations"]] == [20, 40, 60]
     assert data["agent"]["supervision"] == supervision
     checkpoint = tmp_path / f"{name}-{TASK}-{TINY.id}-s0" / "checkpoint"
-    agent = Agent.from_checkpoint(checkpoint)
+    agent = from_checkpoint(checkpoint)
     assert agent.name == name and agent.cfg.dagger == (name == "dagger")
     assert agent.progress["updates"] == 4 + 3 * 3  # bc makes DAgger's round updates too
 
@@ -93,13 +93,14 @@ def test_a_cloner_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, 
     ("dagger", "beta", "0.25", 0.25),
 ])
 def test_set_applies_to_the_variant_and_is_recorded(name, key, text, value):
-    agent = make_agent(name, preset="tiny", overrides={key: text})
-    assert getattr(agent.cfg, key) == value and agent.overrides == {key: value}
+    run = resolve(name, preset="tiny", overrides={key: text})
+    assert getattr(run.config, key) == value and run.overrides == {key: value}
+    assert getattr(make_agent(name, preset="tiny", overrides={key: text}).cfg, key) == value
 
 
 def test_the_state_cloner_is_privileged_and_a_variant_default_is_no_override():
     assert make_agent("bc", preset="tiny", overrides={"obs": "state"}).supervision == "privileged"
-    assert make_agent("dagger", preset="tiny", overrides={"dagger": "true"}).overrides == {}
+    assert resolve("dagger", preset="tiny", overrides={"dagger": "true"}).overrides == {}
 
 
 def test_random_shift_crops_the_edge_padded_frames_at_one_offset_per_sample():

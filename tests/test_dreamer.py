@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from needlebench.agents.base import make_agent
+from needlebench.agents import make_agent
 from needlebench.agents.demos import collect_demos
 from needlebench.agents.dreamer.agent import Dreamer
 from needlebench.agents.dreamer.behavior import bc_loss, lambda_return

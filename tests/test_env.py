@@ -355,8 +355,8 @@ def test_the_pure_modules_start_no_pybullet():
     """Replays, agents and the action constants import without the simulator."""
     code = ("import sys, needlebench.agents, needlebench.agents.replay, needlebench.tasks.actions,"
             " needlebench.agents.scripted, needlebench.agents.cloning.agent,"
-            " needlebench.agents.dreamer.agent; from needlebench.agents.base import agent_specs;"
-            " agent_specs(); print('pybullet' in sys.modules)")
+            " needlebench.agents.dreamer.agent; import needlebench.agents;"
+            " print('pybullet' in sys.modules)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=False)
     assert proc.stdout.strip() == "False", proc.stderr

@@ -13,7 +13,8 @@ from needlebench.protocols import results
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, TRANSFER_TASKS, Protocol
 from needlebench.tasks.heldout import HELDOUT, heldout_needle
-from needlebench.tasks.needles import make_needle, sample_needle
+from needlebench.tasks.needle_spec import make_needle
+from needlebench.tasks.needles import sample_needle
 from needlebench.tasks.registry import HELDOUT_TASKS, TASKS
 
 

@@ -14,7 +14,8 @@ from needlebench.agents.scripted import ScriptedAgent
 from needlebench.tasks import fsm
 from needlebench.tasks.actions import TOGGLE, YAW_MINUS, Z_PLUS
 from needlebench.tasks.needle_pick import NeedlePickEnv
-from needlebench.tasks.needles import MESH_LIMITS, make_needle, named_needle, tube_mesh
+from needlebench.tasks.needle_spec import MESH_LIMITS, make_needle
+from needlebench.tasks.needles import named_needle, tube_mesh
 from needlebench.tasks.wrappers import DSAObservation, VirtualClutch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

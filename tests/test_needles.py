@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
+from needlebench.tasks.needle_spec import make_needle
 from needlebench.tasks.needles import (
     NAMED,
     RANDOM_RANGES,
-    make_needle,
     named_needle,
     sample_needle,
     tube_mesh,

@@ -10,7 +10,7 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 
-from needlebench.agents.base import make_agent
+from needlebench.agents import make_agent
 from needlebench.agents.random import RandomAgent
 from needlebench.cli import main
 from needlebench.leaderboard import submissions as subs

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from needlebench.agents.base import AGENTS, AgentSpec, register
+from needlebench.agents import AGENTS, AgentSpec
 from needlebench.agents.random import RandomAgent
 from needlebench.protocols import results
 from needlebench.protocols.runner import evaluate_checkpoint, train
@@ -49,7 +49,7 @@ class Recorder(RandomAgent):
 
 @pytest.fixture
 def recorder():
-    register("recorder", AgentSpec(lambda seed=0, **_: Recorder(seed)))
+    AGENTS["recorder"] = AgentSpec(lambda run: Recorder(run.seed))
     Recorder.calls, Recorder.interrupt_at = [], None
     yield Recorder
     AGENTS.pop("recorder", None)
@@ -171,15 +171,16 @@ def test_supervision_of_files_without_it(name, config, label):
 
 
 def test_the_rule_is_what_every_agent_reports():
-    from needlebench.agents.base import SUPERVISION, agent_specs, make_agent
+    from needlebench.agents import AGENTS, make_agent
+    from needlebench.agents.base import SUPERVISION
     from needlebench.protocols.supervision import LABELS, expected
 
     assert LABELS == tuple(SUPERVISION)
     assert results.schema()["properties"]["agent"]["properties"]["supervision"]["enum"] == \
         list(LABELS)
-    for name, spec in agent_specs().items():
+    for name, spec in AGENTS.items():
         preset = "tiny" if "tiny" in spec.presets else None
-        fields = spec.fields(preset) if spec.fields else {}
+        fields = spec.fields(preset)
         variants = [{}] + [{k: v} for k, v in (("obs", "state"), ("demos", False),
                                                ("dagger", "dagger" not in name)) if k in fields]
         for overrides in variants:

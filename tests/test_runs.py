@@ -7,13 +7,15 @@ import pytest
 import torch
 from conftest import killed_at
 
-from needlebench.agents.base import Agent, agent_specs, make_agent, write_run_record
+from needlebench.agents import AGENTS, from_checkpoint, make_agent, resolve
 from needlebench.agents.dreamer.config import PRESETS as DREAMER_PRESETS
 from needlebench.agents.ppo import PPOAgent
 from needlebench.agents.random import RandomAgent
+from needlebench.agents.run_config import write_run_record
 from needlebench.cli import main
-from needlebench.protocols import results, runner
+from needlebench.protocols import results
 from needlebench.protocols.digest import checkpoint_digest
+from needlebench.protocols.run_dir import locked
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 from needlebench.seeds import demo_seed, training_seed
@@ -34,7 +36,7 @@ def _evaluations(path):
 def test_a_second_run_into_a_locked_directory_is_refused(tmp_path):
     run_dir = tmp_path / f"random-{TASK}-{TINY.id}-s0"
     run_dir.mkdir()
-    with runner._locked(run_dir):  # another run holds it (flock conflicts across open files)
+    with locked(run_dir):  # another run holds it (flock conflicts across open files)
         with pytest.raises(ValueError, match=r"in use by process \d+"):
             train("random", TASK, TINY, 0, tmp_path, progress=False)
     assert not list(tmp_path.glob("*.json"))  # nothing written by the refused run
@@ -44,7 +46,7 @@ def test_a_second_run_into_a_locked_directory_is_refused(tmp_path):
 def test_cli_refuses_a_locked_run_with_one_line(tmp_path, capsys):
     run_dir = tmp_path / f"random-{TASK}-smoke-s0"
     run_dir.mkdir()
-    with runner._locked(run_dir):
+    with locked(run_dir):
         code = main(["run", "--agent", "random", "--protocol", "smoke", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and "in use by process" in err[-1] and "Traceback" not in "".join(err)
@@ -137,8 +139,8 @@ def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
         "agent": "ppo-state", "preset": "tiny", "seed": 2, "task": TASK, "protocol": TINY.id,
         "step": 60}
     assert record["overrides"] == {"n_epochs": 2} and record["config"]["n_epochs"] == 2
-    agent = Agent.from_checkpoint(ckpt)
-    assert isinstance(agent, PPOAgent) and agent.preset == "tiny" and agent.params["n_epochs"] == 2
+    agent = from_checkpoint(ckpt)
+    assert isinstance(agent, PPOAgent) and agent.preset == "tiny" and agent.cfg.n_epochs == 2
     PROTOCOLS["paper-robustness"], saved = quick, PROTOCOLS["paper-robustness"]
     try:
         data = json.loads(evaluate_checkpoint(ckpt, "paper-robustness", tmp_path).read_text())
@@ -150,7 +152,7 @@ def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
     assert data["seeds"]["train"] == 2 and data["agent"]["overrides"] == {"n_epochs": 2}
     (ckpt / "run.json").unlink()
     with pytest.raises(ValueError, match="has no run.json"):
-        Agent.from_checkpoint(ckpt)
+        from_checkpoint(ckpt)
 
 
 def test_results_carry_the_digest_of_their_checkpoint(tmp_path, monkeypatch):
@@ -202,8 +204,8 @@ def test_bad_overrides_are_refused(overrides, message):
 
 
 def test_an_override_equal_to_the_preset_is_no_override():
-    agent = make_agent("dreamerfd", preset="tiny", overrides={"batch": "4", "length": "6"})
-    assert agent.overrides == {"length": 6}  # tiny's batch is 4 already
+    run = resolve("dreamerfd", preset="tiny", overrides={"batch": "4", "length": "6"})
+    assert run.overrides == {"length": 6}  # tiny's batch is 4 already
 
 
 def test_bad_checkpoints_are_one_clear_error(tmp_path):
@@ -213,18 +215,18 @@ def test_bad_checkpoints_are_one_clear_error(tmp_path):
     for key, value in (("agent", ["x"]), ("overrides", [1, 2]), ("seed", "abc"), ("step", "x")):
         (ckpt / "run.json").write_text(json.dumps({**record, key: value}))
         with pytest.raises(ValueError, match=f"{key} must be"):
-            Agent.from_checkpoint(ckpt)
+            from_checkpoint(ckpt)
     (ckpt / "run.json").write_text(json.dumps(record))
     (ckpt / "model.pt").write_bytes(b"not a model")
     with pytest.raises(ValueError, match="cannot load"):
-        Agent.from_checkpoint(ckpt)
+        from_checkpoint(ckpt)
     (ckpt / "model.pt").unlink()
     with pytest.raises(ValueError, match="cannot load"):
-        Agent.from_checkpoint(ckpt)
+        from_checkpoint(ckpt)
 
 
 def test_every_agent_refuses_unknown_presets_and_hyperparameters():
-    for name, spec in agent_specs().items():
+    for name, spec in AGENTS.items():
         with pytest.raises(ValueError, match="'nonsense'"):
             make_agent(name, preset="nonsense")
         with pytest.raises(ValueError, match="nope"):
@@ -268,7 +270,7 @@ def test_smoke_is_small_for_every_agent_that_has_its_preset():
     cfg = DREAMER_PRESETS[smoke.preset]
     updates = cfg.pretrain_updates + smoke.train_steps // cfg.train_every * cfg.train_updates
     assert updates <= 150 and cfg.batch * cfg.length <= 80  # ~30 s of `small`-sized updates
-    assert {n for n, s in agent_specs().items() if smoke.preset in s.presets} >= {"dreamerfd"}
+    assert {n for n, s in AGENTS.items() if smoke.preset in s.presets} >= {"dreamerfd"}
 
 
 def test_a_run_prints_its_phases_without_a_terminal(tmp_path, capsys, monkeypatch):
@@ -286,9 +288,10 @@ def test_a_run_prints_its_phases_without_a_terminal(tmp_path, capsys, monkeypatc
 def test_a_checkpoint_saved_before_a_field_existed_still_loads(tmp_path):
     """A config field added later (bc_set) at the value that does what the old code did: the
     checkpoint loads; a missing field that changes behaviour (bc_skip) is refused."""
+    run = resolve("dreamerfd", preset="tiny", seed=4, task=TASK, protocol="quick-train")
     agent = make_agent("dreamerfd", preset="tiny", seed=4)
     agent.save(tmp_path)
-    write_run_record(tmp_path, agent, task=TASK, protocol="quick-train", step=10)
+    write_run_record(tmp_path, run, step=10)
 
     def drop(key):
         for name in ("agent.json", "run.json"):
@@ -297,11 +300,11 @@ def test_a_checkpoint_saved_before_a_field_existed_still_loads(tmp_path):
             (tmp_path / name).write_text(json.dumps(data))
 
     drop("bc_set")
-    loaded = Agent.from_checkpoint(tmp_path)
+    loaded = from_checkpoint(tmp_path)
     assert loaded.cfg == agent.cfg
     drop("bc_skip")
     with pytest.raises(ValueError, match="config"):
-        Agent.from_checkpoint(tmp_path)
+        from_checkpoint(tmp_path)
 
 
 # Per agent name: a field (the one its variant changes, where it is a variant) set with --set.
@@ -316,11 +319,19 @@ SET_FIELDS = {
 
 
 def test_every_agent_name_is_covered_by_the_set_test():
-    assert set(SET_FIELDS) | {"random", "scripted"} == set(agent_specs())
+    assert set(SET_FIELDS) | {"random", "scripted"} == set(AGENTS)
 
 
 @pytest.mark.parametrize("name", sorted(SET_FIELDS))
 def test_set_is_applied_and_recorded_for_every_agent_name(name):
     key, text, value = SET_FIELDS[name]
-    agent = make_agent(name, preset="tiny", overrides={key: text})
-    assert agent.config()[key] == value and agent.overrides == {key: value}
+    run = resolve(name, preset="tiny", overrides={key: text})
+    assert run.config_dict()[key] == value and run.overrides == {key: value}
+    assert make_agent(name, preset="tiny", overrides={key: text}).config()[key] == value
+
+
+def test_list_shows_an_agents_settable_keys_on_its_variant(capsys):
+    assert main(["list", "--agent", "dreamerv2", "--preset", "tiny"]) == 0
+    out = capsys.readouterr().out
+    assert "dreamerv2, preset tiny:" in out and "\n  bc                       0.0\n" in out
+    assert "preset" not in out.split(":", 1)[1]  # the preset's name is not settable

@@ -4,6 +4,7 @@ import pytest
 from conftest import run_episode
 
 from needlebench.agents.scripted import ScriptedAgent, equally_good, plan
+from needlebench.rollout import rollout
 from needlebench.tasks.actions import TOGGLE, X_MINUS, Y_MINUS, YAW_MINUS, YAW_PLUS, Z_MINUS, Z_PLUS
 
 
@@ -71,11 +72,11 @@ def test_equally_good_actions_are_the_commuting_moves():
     # Its own choice is always in the set, on real episodes too.
     env = gym.make("NeedlePick-Standard-v0", obs_mode="state")
     agent = ScriptedAgent(env)
-    env.reset(seed=3)
-    done = False
-    while not done:
+
+    def act(obs):
         action = agent.act()
         assert action in agent.equally_good()
-        _, _, terminated, truncated, _ = env.step(action)
-        done = terminated or truncated
+        return action
+
+    assert rollout(env, act, 3)["length"] > 0
     env.close()

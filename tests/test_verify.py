@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from needlebench.agents.base import Agent
+from needlebench.agents import from_checkpoint
 from needlebench.cli import main
 from needlebench.leaderboard import submissions as subs
 from needlebench.leaderboard.pages import render
@@ -170,7 +170,7 @@ def test_every_agent_kind_replays_its_episodes_alone(tmp_path, agent):
     kwargs = {} if agent == "scripted" else {"preset": "tiny"}
     path, ckpt = _run(tmp_path, agent=agent, **kwargs)
     last = json.loads(path.read_text())["evaluations"][-1]["episodes"][-1]
-    rebuilt = Agent.from_checkpoint(ckpt)
+    rebuilt = from_checkpoint(ckpt)
     env = env_factory(TASK, rebuilt)()
     try:
         assert evaluate(rebuilt, env, [last["seed"]]) == [last]

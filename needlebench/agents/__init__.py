@@ -1,7 +1,10 @@
-"""Agents: one interface (:class:`~needlebench.agents.base.Agent`), built by name
-(:func:`~needlebench.agents.base.make_agent`); :func:`~needlebench.agents.base.agent_specs`
-lists every name with its presets and settable hyperparameters."""
+"""Agents: one interface (:class:`~needlebench.agents.base.Agent`); every name in
+:data:`AGENTS`, a run resolved once (:func:`resolve`, :class:`RunConfig`) and built
+(:func:`build`, :func:`make_agent`), or rebuilt from a checkpoint (:func:`from_checkpoint`)."""
 
-from .base import AGENTS, Agent, AgentSpec, agent_specs, make_agent
+from .base import Agent
+from .registry import AGENTS, AgentSpec, build, from_checkpoint, make_agent, resolve
+from .run_config import RunConfig
 
-__all__ = ["AGENTS", "Agent", "AgentSpec", "agent_specs", "make_agent"]
+__all__ = ["AGENTS", "Agent", "AgentSpec", "RunConfig", "build", "from_checkpoint",
+           "make_agent", "resolve"]

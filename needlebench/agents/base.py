@@ -1,4 +1,4 @@
-"""The agent interface and the agent registry.
+"""The agent interface.
 
 Every agent implements :class:`Agent`, so protocols never special-case one: ``act`` (the
 evaluation action), ``reset`` (at every episode start), ``train`` (the agent owns its loop and
@@ -8,9 +8,8 @@ e.g. ``{"train/model_loss": 1.2, "episode/return": -0.1}``, which the runner log
 TensorBoard at that step), ``save`` / ``load``. ``obs_mode`` and ``h_clutch`` tell the runner
 which observations and Virtual Clutch the agent's environments need.
 
-Training writes a run record (``run.json``: agent, preset, full config, overrides, task, seed,
-protocol, step, commit) beside every checkpoint; :meth:`Agent.from_checkpoint` rebuilds the
-agent from it, as SB3's ``load`` does.
+Agents are built by name from a resolved run (:mod:`.registry`); the runner writes that run's
+record beside every checkpoint (:mod:`.run_config`).
 """
 
 from __future__ import annotations
@@ -18,7 +17,6 @@ from __future__ import annotations
 import json
 import os
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Protocol
 
@@ -52,28 +50,6 @@ class Agent(ABC):
 
     def __init__(self, seed: int = 0) -> None:
         self.seed = seed
-        self.overrides: dict[str, Any] = {}  # hyperparameters changed from the preset
-
-    @classmethod
-    def from_checkpoint(cls, directory: str | os.PathLike, device: str | None = None) -> "Agent":
-        """The agent a checkpoint holds, rebuilt from its run record and loaded."""
-        record = read_run_record(directory)
-        name, specs = record["agent"], agent_specs()
-        if name not in specs:
-            raise ValueError(f"checkpoint {str(directory)!r} holds unknown agent {name!r}")
-        presets = specs[name].presets
-        agent = make_agent(name, seed=record["seed"], device=device,
-                           preset=record["preset"] if presets else None,
-                           overrides=record.get("overrides") or None)
-        if not isinstance(agent, cls):
-            raise ValueError(f"checkpoint {str(directory)!r} holds a {type(agent).__name__}, "
-                             f"not a {cls.__name__}")
-        if not same_config(agent.config(), record["config"], agent.added_fields()):
-            raise ValueError(f"checkpoint {str(directory)!r}: its run record's config does not "
-                             f"match agent {name!r} with preset {record['preset']!r} and "
-                             f"overrides {record.get('overrides') or {}}")
-        agent.load(directory)
-        return agent
 
     @property
     def supervision(self) -> str:
@@ -81,9 +57,9 @@ class Agent(ABC):
         agent acting on the simulator's state)."""
         return "privileged" if self.obs_mode == "state" else "none"
 
-    def added_fields(self) -> dict:
-        """Config fields added after some checkpoints were saved, each with the value that does
-        what those checkpoints did (so they still load)."""
+    def compatible_fields(self) -> dict:
+        """Config fields added or removed since some checkpoints were saved, each at the value
+        that behaves as the field's absence (so those checkpoints still load)."""
         return {}
 
     @abstractmethod
@@ -127,144 +103,10 @@ def check_checkpoint(directory: Path, name: str) -> dict:
     return info
 
 
-RUN_RECORD = "run.json"
-
-
-def same_config(current: dict, saved: dict, added: dict) -> bool:
-    """Whether a checkpoint's ``saved`` config is ``current``: equal on every saved field, and
-    every field it lacks one of ``added`` (fields added since) at its earlier behaviour."""
-    missing = set(current) - set(saved)
-    return (set(saved) <= set(current) and all(current[k] == saved[k] for k in saved)
-            and all(k in added and current[k] == added[k] for k in missing))
-
-
-def write_run_record(directory: str | os.PathLike, agent: Agent, **run: Any) -> Path:
-    """Write ``run.json`` (the agent's identity plus ``run``: task, seed, protocol, ...)."""
-    from ..atomic import write_atomic
-
-    record = {"agent": agent.name, "preset": agent.preset, "seed": agent.seed,
-              "config": agent.config(), "overrides": agent.overrides, **run}
-    return write_atomic(Path(directory) / RUN_RECORD, json.dumps(record, indent=1) + "\n")
-
-
-def read_run_record(directory: str | os.PathLike) -> dict:
-    """A checkpoint's run record, or a clear error when it has none."""
-    path = Path(directory) / RUN_RECORD
-    if not path.is_file():
-        raise ValueError(f"{str(directory)!r} has no {RUN_RECORD}: not a needlebench checkpoint, "
-                         "or one written before run records (retrain it)")
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read {str(path)!r}: {exc}") from None
-    if not isinstance(record, dict):
-        raise ValueError(f"{str(path)!r} is not a run record (a JSON object)")
-    missing = {"agent", "preset", "seed", "config", "task", "protocol", "step"} - set(record)
-    if missing:
-        raise ValueError(f"{str(path)!r} lacks {', '.join(sorted(missing))}")
-    kinds = {"agent": str, "preset": str, "task": str, "protocol": str, "seed": int, "step": int,
-             "config": dict, "overrides": dict}
-    for key, kind in kinds.items():
-        value = record.get(key, {} if key == "overrides" else None)
-        if not isinstance(value, kind) or isinstance(value, bool):
-            raise ValueError(f"{str(path)!r}: {key} must be a {kind.__name__}, got {value!r}")
-    if record["seed"] < 0 or record["step"] < 0:
-        raise ValueError(f"{str(path)!r}: seed and step must be non-negative")
-    return record
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """How to build an agent: ``factory(seed=, preset=, device=, overrides=)``, its preset names
-    (the first is not necessarily the default) and, per preset, its settable hyperparameters
-    with their default values (``--set key=value``)."""
-
-    factory: Callable[..., Agent]
-    presets: tuple[str, ...] = ()
-    fields: Callable[[str], dict[str, Any]] | None = None
-    family: str = "baseline"
-
-
-AGENTS: dict[str, AgentSpec] = {}
-
-
-def register(name: str, spec: AgentSpec) -> AgentSpec:
-    """Register ``spec`` under ``name``."""
-    AGENTS[name] = spec
-    return spec
-
-
-def agent_specs() -> dict[str, AgentSpec]:
-    from . import _registry  # noqa: F401  (fills AGENTS)
-
-    return AGENTS
-
-
-def _parse(agent: str, key: str, value: Any, default: Any) -> Any:
-    kind = type(default)
-    if isinstance(value, str) and kind is not str:
-        text = value.strip().lower()
-        try:
-            if kind is bool:
-                if text not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError
-                return text in ("true", "1", "yes")
-            return kind(text)
-        except ValueError:
-            raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}") from None
-    if kind is float and type(value) is int:
-        return float(value)
-    if type(value) is not kind:
-        raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}")
-    return value
-
-
-def typed_overrides(agent: str, defaults: Mapping[str, Any],
-                    overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``overrides`` (values as given or as command-line text) typed like ``defaults``,
-    without those equal to the default. Unknown keys are refused with the list of valid ones.
-    """
-    out = {}
-    for key, value in (overrides or {}).items():
-        if key not in defaults:
-            raise ValueError(f"{agent} has no hyperparameter {key!r}; valid: "
-                             f"{', '.join(sorted(defaults))}")
-        typed = _parse(agent, key, value, defaults[key])
-        if typed != defaults[key]:  # the preset's own value changes nothing
-            out[key] = typed
-    return out
-
-
-def parse_set(items: list[str]) -> dict[str, str]:
-    """``["key=value", ...]`` (the CLI's ``--set``) as a mapping; later keys win."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        out[key.strip()] = value.strip()
-    return out
-
-
-def check_agent(name: str, preset: str | None = None) -> AgentSpec:
-    """The spec of agent ``name``; an unknown name, or a preset it does not have, is refused."""
-    specs = agent_specs()
-    if name not in specs:
-        raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(sorted(specs))}")
-    spec = specs[name]
-    if preset is not None and preset not in spec.presets:
-        if not spec.presets:
-            raise ValueError(f"agent {name!r} has no presets, got preset {preset!r}")
-        raise ValueError(f"unknown preset {preset!r} for agent {name!r}; choose one of "
-                         f"{', '.join(spec.presets)}")
-    return spec
-
-
-def make_agent(name: str, seed: int = 0, preset: str | None = None, device: str | None = None,
-               overrides: Mapping[str, Any] | None = None) -> Agent:
-    """Build agent ``name``; unknown names, presets and hyperparameters are refused."""
-    spec = check_agent(name, preset)
-    if overrides and spec.fields is None:
-        raise ValueError(f"agent {name!r} has no hyperparameters to set, got "
-                         f"{', '.join(overrides)}")
-    return spec.factory(seed=seed, preset=preset, device=device, overrides=dict(overrides or {}))
+def same_config(current: dict, saved: dict, compatible: Mapping[str, Any]) -> bool:
+    """Whether a checkpoint's ``saved`` config is ``current``: equal on every field both have,
+    and every field only one has (added or removed since) at its ``compatible`` value, the one
+    that behaves as its absence does."""
+    return all(current[k] == saved[k] if k in current and k in saved
+               else k in compatible and (current if k in current else saved)[k] == compatible[k]
+               for k in set(current) | set(saved))

@@ -12,13 +12,13 @@ from typing import Any
 
 import gymnasium as gym
 
-from ..tasks.actions import IDLE
+from ..tasks.actions import IDLE, clutch_engaged
 from .replay import Replay, make_step
 
 
 def executed_action(action: int, step: int, h_clutch: int) -> int:
     """What the Virtual Clutch carries out at episode step ``step`` (0-based), as recorded."""
-    return IDLE if step < h_clutch else action
+    return IDLE if clutch_engaged(step, h_clutch) else action
 
 
 def executed(action: int, info: dict) -> int:

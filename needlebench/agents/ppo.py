@@ -8,6 +8,8 @@ length and success of the episodes that just ended.
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,48 +17,68 @@ import numpy as np
 from ..atomic import atomic_path
 from .base import Agent, Callback, EnvFactory, check_checkpoint
 
-PRESETS = {
-    "default": {"n_envs": 4, "n_steps": 256, "batch_size": 256, "n_epochs": 4,
-                "learning_rate": 3e-4, "gamma": 0.99, "ent_coef": 0.01},
-    "tiny": {"n_envs": 2, "n_steps": 32, "batch_size": 32, "n_epochs": 1,
-             "learning_rate": 3e-4, "gamma": 0.99, "ent_coef": 0.01},
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """SB3 PPO's hyperparameters; ``policy`` follows the observations (the variant)."""
+
+    policy: str = "CnnPolicy"
+    n_envs: int = 4
+    n_steps: int = 256
+    batch_size: int = 256
+    n_epochs: int = 4
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    ent_coef: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
+        for key in ("n_envs", "n_steps", "batch_size", "n_epochs"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"{key} must be at least 1, got {getattr(self, key)!r}")
+        if not (self.learning_rate > 0 and 0 < self.gamma <= 1 and self.ent_coef >= 0):
+            raise ValueError("need learning_rate > 0, 0 < gamma <= 1, ent_coef >= 0")
+
+    def replace(self, **changes) -> "PPOConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+#: Observations by SB3 policy.
+POLICIES = {"CnnPolicy": "dsa", "MlpPolicy": "state"}
+
+PRESETS: dict[str, PPOConfig] = {
+    "default": PPOConfig(),
+    "tiny": PPOConfig(n_envs=2, n_steps=32, batch_size=32, n_epochs=1),
 }
+
+#: Variants by agent name: overlays on a preset.
+VARIANTS: dict[str, dict] = {"ppo": {}, "ppo-state": {"policy": "MlpPolicy"}}
 
 
 class PPOAgent(Agent):
-    def __init__(self, name: str, obs_mode: str, seed: int = 0, preset: str = "default",
-                 device: str | None = None, params: dict | None = None) -> None:
+    def __init__(self, cfg: PPOConfig, name: str = "ppo", seed: int = 0,
+                 preset: str = "default", device: str | None = None) -> None:
         super().__init__(seed)
-        if preset not in PRESETS:
-            raise ValueError(f"unknown preset {preset!r} for {name}; choose one of "
-                             f"{', '.join(PRESETS)}")
-        self.name, self.obs_mode, self.preset = name, obs_mode, preset
-        self.params = {**PRESETS[preset], **(params or {})}
-        p = self.params
-        for key in ("n_envs", "n_steps", "batch_size", "n_epochs"):
-            if p[key] < 1:
-                raise ValueError(f"{name}: {key} must be at least 1, got {p[key]!r}")
-        if not (p["learning_rate"] > 0 and 0 < p["gamma"] <= 1 and p["ent_coef"] >= 0):
-            raise ValueError(f"{name}: need learning_rate > 0, 0 < gamma <= 1, ent_coef >= 0")
+        self.cfg, self.name, self.obs_mode, self.preset = cfg, name, POLICIES[cfg.policy], preset
         self.device = device or "auto"
         self.model = None
 
     def config(self) -> dict:
-        return {"policy": self._policy_name, **self.params}
+        return self.cfg.to_dict()
 
     @property
     def supervision(self) -> str:
         return "privileged" if self.obs_mode == "state" else "reward"
 
-    @property
-    def _policy_name(self) -> str:
-        return "CnnPolicy" if self.obs_mode == "dsa" else "MlpPolicy"
-
     def _build(self, env) -> None:
         from stable_baselines3 import PPO
 
-        p = {k: v for k, v in self.params.items() if k != "n_envs"}
-        self.model = PPO(self._policy_name, env, seed=self.seed, device=self.device, verbose=0,
+        p = {k: v for k, v in self.cfg.to_dict().items() if k not in ("policy", "n_envs")}
+        self.model = PPO(self.cfg.policy, env, seed=self.seed, device=self.device, verbose=0,
                          **p)
 
     def act(self, obs) -> int:
@@ -68,7 +90,7 @@ class PPOAgent(Agent):
         from stable_baselines3.common.callbacks import BaseCallback
         from stable_baselines3.common.vec_env import DummyVecEnv
 
-        n = self.params["n_envs"]
+        n = self.cfg.n_envs
         venv = DummyVecEnv([make_env] * n)
         # A resumed run cannot restore its environments mid-episode: it starts new episodes
         # from seeds of its own, never those of the run's start.

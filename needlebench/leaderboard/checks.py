@@ -6,6 +6,8 @@ labels, and (across files, see :mod:`.submissions`) episodes of its own.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from ..protocols.results import loads, problems
 from .reported import MARKER, RESERVED
 
@@ -27,6 +29,12 @@ def reserved_problems(data: dict) -> list[str]:
     """Labels that could pass for the paper's reported rows."""
     return [f"{field} {text!r} contains {word!r}: rows {MARKER} come only from the paper"
             for field, text in labels(data) for word in RESERVED if word in text.lower()]
+
+
+def read_capped(path: Path) -> bytes:
+    """A file's bytes, at most :data:`MAX_BYTES` + 1 of them (so an oversize file is seen)."""
+    with path.open("rb") as f:
+        return f.read(MAX_BYTES + 1)
 
 
 def check_bytes(raw: bytes) -> tuple[dict | None, list[str]]:

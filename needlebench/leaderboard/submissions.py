@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 from ..atomic import write_atomic
 from ..protocols.supervision import LABELS, supervision
-from .checks import MAX_BYTES, check_bytes, episodes_key
+from .checks import check_bytes, episodes_key, read_capped
 from .verified import attach
 
 SUBMISSIONS = "submissions"
@@ -96,11 +96,6 @@ def canonical_name(data: dict, sha256: str) -> str:
     return "--".join(map(_slug, parts)) + f"--s{data['seeds']['train']}--{sha256[:10]}.json"
 
 
-def _read(path: Path) -> bytes:
-    with path.open("rb") as f:
-        return f.read(MAX_BYTES + 1)
-
-
 class _Seen:
     """The runs and episodes of the submissions read so far, each with its file."""
 
@@ -147,7 +142,7 @@ def load_submissions(dir: str | os.PathLike = "leaderboard"
         if path.is_symlink() or not path.is_file() or path.suffix != ".json":
             invalid.append((path.name, "not a regular .json file"))
             continue
-        raw = _read(path)
+        raw = read_capped(path)
         data, found = check_bytes(raw)
         if data is not None:
             sha = hashlib.sha256(raw).hexdigest()
@@ -202,7 +197,7 @@ def submit(file: str | os.PathLike, dir: str | os.PathLike = "leaderboard") -> P
     file, dir = Path(file), Path(dir)
     _check_folder(dir)
     try:
-        raw = _read(file) if file.is_file() else None
+        raw = read_capped(file) if file.is_file() else None
     except OSError as exc:
         raise Rejected(str(file), [f"cannot read: {exc.strerror or exc}"]) from None
     if raw is None:
@@ -214,7 +209,7 @@ def submit(file: str | os.PathLike, dir: str | os.PathLike = "leaderboard") -> P
     sub = dir / SUBMISSIONS
     others = [p for p in sorted(sub.iterdir()) if p.is_file()] if sub.is_dir() else []
     found = [f"the same content as {p.name}" for p in others
-             if hashlib.sha256(_read(p)).hexdigest() == sha]
+             if hashlib.sha256(read_capped(p)).hexdigest() == sha]
     if not found:
         run, episodes = _Seen(load_submissions(dir)[0]).repeats(data)
         if run:

@@ -25,8 +25,8 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..protocols.digest import checkpoint_digest
-from ..protocols.results import environment
-from .checks import MAX_BYTES, check_bytes
+from ..protocols.environment import environment
+from .checks import check_bytes, read_capped
 from .submissions import SUBMISSIONS, canonical_name
 from .verified import RECORD_SCHEMA, RETURN_TOLERANCE, VERIFICATIONS
 
@@ -60,8 +60,7 @@ def draw(data: dict, sha256: str, step: int, k: int) -> list[dict]:
 
 def _read(file: Path) -> tuple[dict, str]:
     try:
-        with file.open("rb") as f:
-            raw = f.read(MAX_BYTES + 1)
+        raw = read_capped(file)
     except OSError as exc:
         raise ValueError(f"cannot read {str(file)!r}: {exc.strerror or exc}") from None
     data, found = check_bytes(raw)
@@ -88,7 +87,8 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     """
     import torch
 
-    from ..agents.base import Agent, read_run_record
+    from ..agents.registry import from_checkpoint
+    from ..agents.run_config import read_run_record
     from ..protocols.runner import check_device, env_factory, evaluate
 
     file, checkpoint = Path(file), Path(checkpoint)
@@ -108,7 +108,7 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     picked = draw(data, sha, step, episodes)
     if not picked:
         raise Mismatch(f"{file.name} has no evaluation at step {step}, its checkpoint's")
-    agent = Agent.from_checkpoint(checkpoint, device=device)
+    agent = from_checkpoint(checkpoint, device=device)
     replayed = []
     for task in dict.fromkeys(e["task"] for e in picked):
         want = [e for e in picked if e["task"] == task]
@@ -141,7 +141,7 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
 
 
 def _machine() -> dict:
-    """:func:`~needlebench.protocols.results.environment`, with the simulator's versions."""
+    """:func:`~needlebench.protocols.environment.environment`, with the simulator's versions."""
     from importlib.metadata import version
 
     env = environment()

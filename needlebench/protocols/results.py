@@ -10,9 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
 import re
-import subprocess
 import time
 from datetime import datetime
 from functools import lru_cache
@@ -21,6 +19,7 @@ from typing import Any
 
 from .. import atomic
 from ..tasks.fsm import HORIZON
+from .environment import environment
 from .plausible import episode_problem
 from .specs import PROTOCOLS
 from .supervision import problem as _supervision_problem
@@ -63,39 +62,6 @@ def summary(evaluations: list[dict]) -> dict:
     return {"final_success_rate": rates[-1], "best_success_rate": max(rates),
             "total_episodes": sum(e["n_episodes"] for e in evaluations),
             "total_successes": sum(sum(x["success"] for x in e["episodes"]) for e in evaluations)}
-
-
-def _git() -> dict:
-    root = Path(__file__).resolve().parents[2]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                                text=True, timeout=10).stdout.strip() or None
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                    cwd=root, capture_output=True, text=True,
-                                    timeout=10).stdout.strip()) if commit else None
-    except (OSError, subprocess.SubprocessError):
-        commit, dirty = None, None
-    return {"commit": commit, "dirty": dirty}
-
-
-def environment() -> dict[str, Any]:
-    """Hardware, versions and git state for a results file."""
-    import needlebench
-
-    try:
-        import torch
-
-        torch_version = torch.__version__
-        gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
-    except ImportError:
-        torch_version, gpu = None, None
-    return {
-        "hardware": {"machine": platform.machine(), "processor": platform.processor(),
-                     "cpu_count": os.cpu_count(), "gpu": gpu},
-        "versions": {"python": platform.python_version(), "needlebench": needlebench.__version__,
-                     "torch": torch_version},
-        "git": _git(),
-    }
 
 
 def build(protocol: str, task: str, agent: dict, train_seed: int, eval_seeds: list[int],

@@ -119,7 +119,8 @@ class Grid:
     def __post_init__(self) -> None:
         import gymnasium as gym
 
-        from ..agents.base import agent_specs, check_agent
+        from ..agents.registry import AGENTS as specs
+        from ..agents.registry import check_agent
         from ..protocols.specs import get_protocol
 
         set_ = object.__setattr__  # normalise the frozen fields once
@@ -130,7 +131,6 @@ class Grid:
         for key in ("protocol", "preset"):
             if not isinstance(getattr(self, key), (str, type(None))):
                 raise ValueError(f"bad {key} {getattr(self, key)!r}: one name")
-        specs = agent_specs()
         for agent in self.agents:
             check_agent(agent)
         for task in self.tasks:

@@ -1,4 +1,4 @@
-"""What one Ray task does: set torch's threads, then call the runner (no other training path).
+"""What one Ray task does: call the runner with the job (no other training path).
 
 The results file comes back as text, so the driver writes it into its own ``out`` whichever
 node ran the job; checkpoints stay in the worker's ``out`` (shared storage on a cluster).
@@ -17,15 +17,12 @@ def run_job(job: Job, out: str, device: str | None, threads: int, board=None) ->
     node = socket.gethostname()
     if board is not None:
         board.started.remote(job.name, node)
-    import torch
-
-    torch.set_num_threads(threads)
     from ..protocols import runner
 
     if job.evaluation is None:
         path = runner.train(job.agent, job.task, job.train_protocol, job.seed, out,
-                            preset=job.preset, device=device, progress=False)
+                            preset=job.preset, device=device, progress=False, threads=threads)
     else:
         path = runner.evaluate_checkpoint(Path(out) / job.run_name / "checkpoint",
-                                          job.evaluation, out, device=device)
+                                          job.evaluation, out, device=device, threads=threads)
     return {"file": path.name, "text": path.read_text(), "node": node}

@@ -39,3 +39,9 @@ STATE_FIELDS = {
     "needle_qx": (-1, 1), "needle_qy": (-1, 1), "needle_qz": (-1, 1), "needle_qw": (-1, 1),
     "lift_mm": (-20, 60), "fsm_state": (0, 3), "time_fraction": (0, 1),
 }
+
+
+def clutch_engaged(step: int, h_clutch: int) -> bool:
+    """Whether the Virtual Clutch holds back the action at episode step ``step`` (0-based):
+    the one rule, used by the wrapper and by whatever records the executed actions."""
+    return step < h_clutch

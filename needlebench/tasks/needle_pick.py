@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import math
 import os
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -17,25 +15,24 @@ from .actions import (
     ACTIONS,
     IDLE,
     N_ACTIONS,
-    STATE_FIELDS,
     WORKSPACE_MM,
 )
-from .camera import CLIP_MM, Camera, depth_to_uint8
-from .needles import Needle, make_needle, sample_needle
+from .arguments import (
+    RENDER_MODES,
+    STATE_HIGH,
+    STATE_LOW,
+    check_arguments,
+    observation_space,
+    reset_poses,
+)
+from .camera import Camera, depth_to_uint8
+from .needle_spec import make_needle
+from .needles import Needle, sample_needle
 from .scene import PLANE_HALF_MM, Scene
 
 NEEDLE_REGION_MM = np.array([[-8.0, 8.0], [-12.0, 12.0]])
 START_HEIGHT_MM = (10.0, 10.4)
 START_YAW = np.radians(80.0)
-_STATE_LOW, _STATE_HIGH = np.array(list(STATE_FIELDS.values()), dtype=np.float32).T
-OBS_MODES = ("state", "rgbd", "dsa", "mixed")
-DSA_RENDERERS = ("fast", "exact")
-
-
-def _real(value: Any) -> bool:
-    """A finite real number (bools are not numbers here)."""
-    return (isinstance(value, (int, float, np.integer, np.floating))
-            and not isinstance(value, (bool, np.bool_)) and math.isfinite(value))
 
 
 class NeedlePickEnv(gym.Env):
@@ -97,7 +94,7 @@ class NeedlePickEnv(gym.Env):
     - ``needle``: ``"standard"``, ``"small"``, ``"large"``, ``"irregular1"``, ``"irregular2"``,
       ``"random"`` (a new procedural needle every episode), a held-out needle
       (``"heldout-straight"``, ... :data:`~needlebench.tasks.heldout.HELDOUT`) or a mesh path
-      (millimetres, lying flat; :func:`~needlebench.tasks.needles.mesh_needle`).
+      (millimetres, lying flat; :func:`~needlebench.tasks.needle_spec.mesh_needle`).
     - ``obs_mode``: ``"state"`` (default), ``"rgbd"``, ``"dsa"``, ``"mixed"``.
     - ``depth_noise``: η in [0, 1]; noise 255·η·N(0, 1) on the uint8 depth, from its own stream.
     - ``image_size``: ``S``, 16–2048 (600). ``render_mode``: ``None`` or ``"rgb_array"``.
@@ -113,7 +110,7 @@ class NeedlePickEnv(gym.Env):
       it in the same env (it used to, slightly, after grasps and pushes).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
     def __init__(
         self,
@@ -127,23 +124,8 @@ class NeedlePickEnv(gym.Env):
         zoom_margin: float = dsa.ZOOM_MARGIN,
         mask_source: str = "color",
     ) -> None:
-        if obs_mode not in OBS_MODES:
-            raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {', '.join(OBS_MODES)}")
-        if dsa_renderer not in DSA_RENDERERS:
-            raise ValueError(f"unknown dsa_renderer {dsa_renderer!r}; choose 'fast' or 'exact'")
-        if mask_source not in dsa.MASK_SOURCES:
-            raise ValueError(f"unknown mask_source {mask_source!r}; choose 'color' or 'sim'")
-        if not (_real(zoom_margin) and 0.0 <= zoom_margin <= 5.0):
-            raise ValueError(f"zoom_margin must be a number in [0, 5], got {zoom_margin!r}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
-        if not (_real(depth_noise) and 0.0 <= depth_noise <= 1.0):
-            raise ValueError(f"depth_noise must be a number in [0, 1], got {depth_noise!r}")
-        if not (_real(image_size) and isinstance(image_size, (int, np.integer))
-                and 16 <= image_size <= 2048):
-            raise ValueError(f"image_size must be an integer in [16, 2048], got {image_size!r}")
-        if not (_real(horizon) and isinstance(horizon, (int, np.integer)) and horizon >= 1):
-            raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
+        check_arguments(obs_mode, depth_noise, image_size, render_mode, horizon, dsa_renderer,
+                        zoom_margin, mask_source)
         self._random_needle = isinstance(needle, str) and needle == "random"
         self._needle: Needle = None if self._random_needle else make_needle(needle)
         self.obs_mode = obs_mode
@@ -154,24 +136,7 @@ class NeedlePickEnv(gym.Env):
         self.dsa_renderer, self.zoom_margin, self.mask_source = dsa_renderer, zoom_margin, mask_source
 
         self.action_space = spaces.Discrete(N_ACTIONS)
-        scalars = {"gripper_state": spaces.Discrete(2),
-                   "fsm_state": spaces.Discrete(len(fsm.FSMState))}
-        if obs_mode == "state":
-            self.observation_space = spaces.Box(_STATE_LOW, _STATE_HIGH, dtype=np.float32)
-        elif obs_mode == "dsa":
-            self.observation_space = spaces.Box(0, 255, (dsa.OUT, dsa.OUT, 3), np.uint8)
-        elif obs_mode == "mixed":
-            self.observation_space = spaces.Dict(
-                {"image": spaces.Box(0, 255, (dsa.OUT, dsa.OUT, 3), np.uint8), **scalars})
-        else:
-            s = self.image_size
-            self.observation_space = spaces.Dict({
-                "rgb": spaces.Box(0, 255, (s, s, 3), np.uint8),
-                "depth": spaces.Box(0, 255, (s, s, 1), np.uint8),
-                "depth_mm": spaces.Box(0.0, CLIP_MM[1], (s, s), np.float32),
-                "segmentation": spaces.Box(0, 3, (s, s), np.uint8),
-                **scalars,
-            })
+        self.observation_space = observation_space(obs_mode, self.image_size)
         self.scene = Scene()
         self.camera = Camera(self.scene, self.image_size)
         self.spotlight = dsa.FastSpotlight(self.camera, zoom_margin, mask_source)
@@ -185,13 +150,7 @@ class NeedlePickEnv(gym.Env):
     # ------------------------------------------------------------ gym API
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        if options is not None and not isinstance(options, Mapping):
-            raise ValueError(f"reset options must be a dict or None, got {options!r}")
-        options = dict(options or {})
-        unknown = sorted(set(options) - {"needle_pose", "gripper_pose"}, key=repr)
-        if unknown:
-            raise ValueError(f"unknown reset options {unknown}; known: needle_pose, gripper_pose")
-        poses = {k: self._pose_option(v, k) for k, v in options.items()}
+        poses = reset_poses(options)
         super().reset(seed=seed)
         rng = self.np_random
         needle = sample_needle(rng) if self._random_needle else self._needle
@@ -219,26 +178,6 @@ class NeedlePickEnv(gym.Env):
         self._fsm_state = fsm.FSMState.IN_PROGRESS
         self._ended, self._idle_next = False, False
         return self._observe(), self._info(False)
-
-    @staticmethod
-    def _pose_option(value: Any, name: str) -> list[float]:
-        """``needle_pose`` (x, y, yaw) or ``gripper_pose`` (x, y, z, yaw), checked."""
-        n = 3 if name == "needle_pose" else 4
-        try:
-            arr = np.asarray(value, dtype=float).ravel()
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.shape != (n,) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"reset option {name} must be {n} finite numbers, got {value!r}")
-        box = WORKSPACE_MM
-        if n == 4 and (np.any(arr[:3] < box[:, 0]) or np.any(arr[:3] > box[:, 1])):
-            ranges = ", ".join(f"{a}: {lo:g}..{hi:g}" for a, (lo, hi) in zip("xyz", box))
-            raise ValueError(f"reset option {name}={value!r} puts the tip outside the workspace "
-                             f"({ranges} mm)")
-        if abs(arr[-1]) > 2 * np.pi:
-            raise ValueError(f"reset option {name}={value!r}: yaw {arr[-1]:g} rad is outside "
-                             "±2π")
-        return arr.tolist()
 
     def step(self, action):
         idle, self._idle_next = self._idle_next, False
@@ -345,7 +284,7 @@ class NeedlePickEnv(gym.Env):
              self._lift(), int(self._fsm_state), self._t / self.horizon],
             dtype=np.float32,
         )
-        return np.clip(vec, _STATE_LOW, _STATE_HIGH)
+        return np.clip(vec, STATE_LOW, STATE_HIGH)
 
     def _info(self, out: bool, lift: float | None = None) -> dict[str, Any]:
         return {

@@ -17,7 +17,8 @@ irregular2    "S" wave: one sine period, 15 long, 10 peak to peak (centreline)
 ============  ======================================================================
 
 The ``random`` sampler (:func:`sample_needle`) draws a family (arc, J, S) and its size from
-:data:`RANDOM_RANGES`. Shapes of other families, for evaluation only, are in :mod:`.heldout`.
+:data:`RANDOM_RANGES`. Shapes of other families, for evaluation only, are in :mod:`.heldout`;
+user meshes and the lookup of a needle by name are in :mod:`.needle_spec`.
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
-from .skeleton import resample, skeleton, smooth, voxel_centres
 
 NAMED = ("standard", "small", "large", "irregular1", "irregular2")
 
@@ -41,17 +41,6 @@ RANDOM_RANGES = {
     "arc_degrees": (150.0, 240.0),  # arc family only
     "wire_diameter_mm": (0.8, 1.2),  # before scaling
 }
-
-_MIN_SPAN_MM, _MAX_SPAN_MM = 2.0, 40.0
-
-#: Bounds on the work of loading a user mesh (each refused with a ValueError when exceeded).
-MESH_LIMITS = {
-    "file_bytes": 64 * 2**20,
-    "triangles": 1_000_000,
-    "surface_samples": 20_000_000,  # points sampled on the triangles to voxelise them
-    "voxels": 500_000,  # filled voxels (the wire's volume / pitch^3)
-}
-
 
 @dataclass(frozen=True)
 class Piece:
@@ -249,74 +238,3 @@ def sample_needle(rng: np.random.Generator) -> Needle:
     wire = float(rng.uniform(*r["wire_diameter_mm"])) / 2
     xy = _fit_box(_shape(family, arc), _INNER_BOX) if family != "arc" else _arc(8.0, arc)
     return _from_centreline(f"random-{family}", xy * scale, wire * scale, mesh=False)
-
-
-def mesh_needle(path: str | os.PathLike) -> Needle:
-    """A user needle mesh (any format trimesh reads, in millimetres, lying flat in x–y).
-
-    The wire radius is half the mesh's height; the centreline is the skeleton of a voxelisation
-    (:mod:`~needlebench.tasks.skeleton`), smoothed and resampled; collision pieces are capsules
-    along it, as for generated needles. The mesh itself is the visual. The work is bounded
-    (:data:`MESH_LIMITS`): a mesh past a limit is refused before anything large is allocated.
-    """
-    import trimesh
-
-    p = Path(path)
-    name = repr(str(p))
-    if not p.is_file():
-        raise ValueError(f"needle mesh {name} does not exist")
-    size = p.stat().st_size
-    if size > MESH_LIMITS["file_bytes"]:
-        raise ValueError(f"needle mesh {name} is {size / 2**20:.0f} MiB; a needle mesh must be at "
-                         f"most {MESH_LIMITS['file_bytes'] / 2**20:.0f} MiB")
-    try:
-        mesh = trimesh.load(p, force="mesh")
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        # A file whose content is not what its suffix says can fail deep inside a loader (an
-        # STL reader looking for a text encoder, say): say what the file is not.
-        reason = "" if isinstance(exc, ImportError) else f": {exc}"
-        raise ValueError(f"needle mesh {name} is not a readable {p.suffix or 'mesh'} file"
-                         f"{reason}") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"needle mesh {name} contains no triangles (is it a {p.suffix} mesh?)")
-    if len(mesh.faces) > MESH_LIMITS["triangles"]:
-        raise ValueError(f"needle mesh {name} has {len(mesh.faces)} triangles; at most "
-                         f"{MESH_LIMITS['triangles']} are accepted")
-    span = mesh.extents
-    if not (_MIN_SPAN_MM <= span.max() <= _MAX_SPAN_MM) or not np.all(np.isfinite(span)):
-        raise ValueError(
-            f"needle mesh {name} spans {span.max():.3g} units; needlebench expects a needle "
-            f"in millimetres between {_MIN_SPAN_MM:g} and {_MAX_SPAN_MM:g} mm long"
-        )
-    thickness = float(span[2])
-    if thickness > 0.5 * span[:2].max():
-        raise ValueError(
-            f"needle mesh {name} is {thickness:.3g} mm tall for {span[:2].max():.3g} mm long; "
-            "a needle must lie flat in the x-y plane"
-        )
-    radius = max(thickness / 2, 0.2)
-    centres = voxel_centres(mesh.triangles, radius / 2, name, MESH_LIMITS["surface_samples"],
-                            MESH_LIMITS["voxels"])
-    if len(centres) < 4:
-        raise ValueError(f"needle mesh {name} is too small to build collision pieces from")
-    line = resample(smooth(skeleton(centres, radius / 2)), 48)
-    offset = np.array([*line.mean(0)[:2], mesh.bounds[0, 2] + radius])
-    line = line - offset
-    line[:, 2] = 0.0
-    return Needle(f"mesh:{p.name}", line, radius, _capsules(line, radius), str(p.resolve()),
-                  tuple(-offset))
-
-
-def make_needle(spec: str | os.PathLike) -> Needle:
-    """A needle from a variant name, a held-out needle's name (:mod:`.heldout`) or a mesh
-    path."""
-    from .heldout import HELDOUT, heldout_needle
-
-    if isinstance(spec, str) and spec in NAMED:
-        return named_needle(spec)
-    if isinstance(spec, str) and spec in HELDOUT:
-        return heldout_needle(spec)
-    if isinstance(spec, (str, os.PathLike)) and Path(spec).suffix:
-        return mesh_needle(spec)
-    raise ValueError(f"unknown needle {spec!r}; choose one of {', '.join(NAMED)}, 'random', a "
-                     f"held-out needle ({', '.join(HELDOUT)}) or a mesh path")

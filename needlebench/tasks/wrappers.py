@@ -9,9 +9,16 @@ import numpy as np
 from gymnasium import spaces
 
 from . import dsa
-from .actions import TOGGLE
+from .actions import TOGGLE, clutch_engaged
 
 H_CLUTCH = 6
+
+
+def make_env(task: str, obs_mode: str = "state", h_clutch: int = 0, **kwargs: Any) -> gym.Env:
+    """``gym.make(task, obs_mode=obs_mode, **kwargs)``, in a :class:`VirtualClutch` when
+    ``h_clutch`` > 0: the one way an agent's environment is made."""
+    env = gym.make(task, obs_mode=obs_mode, **kwargs)
+    return VirtualClutch(env, h_clutch) if h_clutch else env
 
 
 class VirtualClutch(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -41,7 +48,7 @@ class VirtualClutch(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, info
 
     def step(self, action):
-        engaged = self._t < self.h_clutch
+        engaged = clutch_engaged(self._t, self.h_clutch)
         if engaged:
             base = self.env.unwrapped
             if base.scene.jaw_closed:

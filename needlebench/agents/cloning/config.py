@@ -73,15 +73,18 @@ class CloningConfig:
         return self.beta * self.beta_decay ** (round_ - 1)
 
 
+_CPU = CloningConfig()
+
+#: Presets, as overlays on the CPU default.
 PRESETS: dict[str, CloningConfig] = {
     # The 2-core CPU default (quick-train).
-    "cpu": CloningConfig(),
+    "cpu": _CPU,
     # `needlebench run --protocol smoke`: the pipeline end to end in well under a minute.
-    "smoke": CloningConfig(depth=8, hidden=64, bc_updates=100, chunk=100, round_updates=50,
-                           preset="smoke"),
+    "smoke": _CPU.replace(depth=8, hidden=64, bc_updates=100, chunk=100, round_updates=50,
+                          preset="smoke"),
     # Tests: milliseconds per update.
-    "tiny": CloningConfig(depth=4, hidden=16, batch=8, bc_updates=4, chunk=20,
-                          round_updates=3, preset="tiny"),
+    "tiny": _CPU.replace(depth=4, hidden=16, batch=8, bc_updates=4, chunk=20, round_updates=3,
+                         preset="tiny"),
 }
 
 #: Variants by agent name: overlays on a preset.

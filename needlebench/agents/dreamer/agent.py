@@ -28,7 +28,7 @@ from ..collector import Collector, executed_action
 from ..demos import collect_demos
 from ..replay import Replay, observation_arrays
 from .behavior import ActorCritic
-from .config import ADDED_FIELDS, DreamerConfig
+from .config import COMPATIBLE_FIELDS, DreamerConfig
 from .nets import scale_image
 from .rssm import sample_index
 from .world_model import WorldModel
@@ -62,8 +62,8 @@ class Dreamer(Agent):
     def supervision(self) -> str:
         return "reward+demos" if self.cfg.demos else "reward"
 
-    def added_fields(self) -> dict:
-        return dict(ADDED_FIELDS)
+    def compatible_fields(self) -> dict:
+        return dict(COMPATIBLE_FIELDS)
 
     @property
     def actor(self) -> torch.nn.Module:
@@ -159,25 +159,31 @@ class Dreamer(Agent):
             batches["policy"] = self._batch(replay, also)
         if demos is not None:
             batches["demo"] = self._batch(demos)
+        posts, metrics = self._model_steps(batches)
+        demo = (posts["demo"], batches["demo"]) if demos is not None else None
         if self.cfg.update == "fused":
-            posts, metrics = self.wm.train_step(batches)
-            demo = (posts["demo"], batches["demo"]) if demos is not None else None
             metrics.update(self._behave(posts.values(), batches.values(), demo))
         else:
-            posts, metrics, model_loss = {}, {}, []
-            for name, batch in batches.items():
-                post, m = self.wm.train_step({name: batch})
-                posts.update(post)
-                model_loss.append(m.pop("model_loss"))
-                metrics.update(m)
-            metrics["model_loss"] = sum(model_loss)  # as "fused": the sources' losses summed
-            demo = (posts["demo"], batches["demo"]) if demos is not None else None
             for name in batches:
                 m = self._behave([posts[name]], [batches[name]], demo)
                 prefix = "" if name == next(iter(batches)) else "demo_start/"
                 metrics.update({prefix + k: v for k, v in m.items()})
         values = torch.stack([v.float() for v in metrics.values()]).tolist()  # one sync
         return dict(zip(metrics, values))
+
+    def _model_steps(self, batches: dict) -> tuple[dict, dict[str, torch.Tensor]]:
+        """The world-model step(s): one on every batch (``fused``) or one per batch; their
+        posteriors by batch, and metrics (``model_loss`` summed over the steps)."""
+        if self.cfg.update == "fused":
+            return self.wm.train_step(batches)
+        posts, metrics, model_loss = {}, {}, []
+        for name, batch in batches.items():
+            post, m = self.wm.train_step({name: batch})
+            posts.update(post)
+            model_loss.append(m.pop("model_loss"))
+            metrics.update(m)
+        metrics["model_loss"] = sum(model_loss)
+        return posts, metrics
 
     def _behave(self, posts, batches, demo) -> dict[str, torch.Tensor]:
         """One actor and critic step imagining from every state of ``posts``."""
@@ -272,7 +278,7 @@ class Dreamer(Agent):
 
     def load(self, directory: Path) -> None:
         info = check_checkpoint(directory, self.name)
-        if not same_config(self.cfg.to_dict(), info.get("config") or {}, self.added_fields()):
+        if not same_config(self.cfg.to_dict(), info.get("config") or {}, self.compatible_fields()):
             raise ValueError(f"checkpoint {str(directory)!r} was trained with another config "
                              f"(preset {info.get('config', {}).get('preset')!r})")
         path = Path(directory) / "model.pt"

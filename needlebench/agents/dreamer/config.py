@@ -44,7 +44,6 @@ class DreamerConfig:
     train_every: int = 50  # L_every
     train_updates: int = 100  # K
     pretrain_updates: int = 100  # L_pre
-    prefill_random: int = 0  # random-policy steps before learning (demos fill the buffer)
     # DreamerfD switches.
     demos: bool = True
     # The policy batch is sampled from the policy's episodes and the demonstrations together,
@@ -78,7 +77,7 @@ class DreamerConfig:
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)!r}")
-        for name in ("train_updates", "pretrain_updates", "prefill_random", "h_clutch", "bc_skip"):
+        for name in ("train_updates", "pretrain_updates", "h_clutch", "bc_skip"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
         for name in ("lr_model", "lr_critic", "lr_actor", "adam_eps"):
@@ -105,51 +104,43 @@ class DreamerConfig:
         return dataclasses.asdict(self)
 
 
-#: Fields added after checkpoints were saved without them, with the value that does what those
-#: checkpoints did: such a checkpoint still loads when its config has that value.
-ADDED_FIELDS = {"bc_set": False}
+#: Fields added or removed since some checkpoints were saved, at the value that behaves as the
+#: field's absence: such a checkpoint still loads when the field has that value.
+COMPATIBLE_FIELDS = {"bc_set": False, "prefill_random": 0}
+
+# Presets are overlays: each names what it changes from the one above it.
+_PAPER = DreamerConfig(pretrain_updates=0)
+# The earlier CPU preset (8-deep CNN, batches of 8, actor lr above the critic's): kept as the
+# throughput benchmark's configuration (`benchmarks/dreamer_speed.py --compare`) and as
+# `smoke`'s networks. Departs from the paper on purpose; `cpu` starves less.
+_SMALL = _PAPER.replace(
+    deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2, batch=8,
+    train_updates=15, pretrain_updates=1500, lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3,
+    update="fused", preset="small")
+# The 2-core CPU default for learning runs (quick-train): not starved like `small`, a 16-deep
+# CNN, batches of 16 × 10, the actor's learning rate below the critic's as in the paper's table,
+# 1,000 demo-only updates then 5 per 50 steps.
+_CPU = _SMALL.replace(cnn_depth=16, batch=16, train_updates=5, pretrain_updates=1000,
+                      lr_critic=4e-4, lr_actor=2e-4, preset="cpu")
 
 PRESETS: dict[str, DreamerConfig] = {
     # The authors' schedule: 100 train calls every 50 policy steps, none before the first
     # (their `pretrain: 100` is read by no code).
-    "paper": DreamerConfig(pretrain_updates=0),
-    # The earlier CPU preset (8-deep CNN, batches of 8, actor lr above the critic's): kept as the
-    # throughput benchmark's configuration (`benchmarks/dreamer_speed.py --compare`) and as
-    # `smoke`'s networks. Departs from the paper on purpose; `cpu` starves less.
-    "small": DreamerConfig(
-        deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
-        batch=8, length=10, train_every=50, train_updates=15, pretrain_updates=1500,
-        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, update="fused", preset="small",
-    ),
-    # The 2-core CPU default for learning runs (quick-train): not starved like `small`, a
-    # 16-deep CNN, batches of 16 × 10, the actor's learning rate below the critic's as in the
-    # paper's table, 1,000 demo-only updates then 5 per 50 steps (a 20k-step run here: 46 min
-    # with one thread, two runs side by side).
-    "cpu": DreamerConfig(
-        deter=128, stoch=16, classes=16, cnn_depth=16, units=128, layers=2,
-        batch=16, length=10, train_every=50, train_updates=5, pretrain_updates=1000,
-        lr_model=1e-3, lr_critic=4e-4, lr_actor=2e-4, update="fused", preset="cpu",
-    ),
+    "paper": _PAPER,
+    "small": _SMALL,
+    "cpu": _CPU,
     # `cpu`'s networks and batch at the authors' replay ratio: their update, 100 calls every 50
     # policy steps, no pretraining (`benchmarks/dreamer_speed.py` measures its calls/s).
-    "cpu-authors": DreamerConfig(
-        deter=128, stoch=16, classes=16, cnn_depth=16, units=128, layers=2,
-        batch=16, length=10, train_every=50, train_updates=100, pretrain_updates=0,
-        lr_model=1e-3, lr_critic=4e-4, lr_actor=2e-4, preset="cpu-authors",
-    ),
+    "cpu-authors": _CPU.replace(train_updates=100, pretrain_updates=0, update="authors",
+                                preset="cpu-authors"),
     # `needlebench run --protocol smoke` (the quick start): `small`'s networks, 50 pretraining
-    # updates instead of 1,500 and 10 per 50 steps, so the pipeline runs end to end in a minute.
-    "smoke": DreamerConfig(
-        deter=128, stoch=16, classes=16, cnn_depth=8, units=128, layers=2,
-        batch=8, length=10, train_every=50, train_updates=10, pretrain_updates=50,
-        lr_model=1e-3, lr_critic=3e-4, lr_actor=1e-3, update="fused", preset="smoke",
-    ),
+    # updates and 10 per 50 steps, so the pipeline runs end to end in a minute.
+    "smoke": _SMALL.replace(train_updates=10, pretrain_updates=50, preset="smoke"),
     # Tests: a few milliseconds per update.
-    "tiny": DreamerConfig(
-        deter=32, stoch=4, classes=4, cnn_depth=4, units=32, layers=1,
-        batch=4, length=5, horizon=3, train_every=10, train_updates=1, pretrain_updates=2,
-        lr_model=1e-3, lr_critic=1e-3, lr_actor=1e-3, preset="tiny",
-    ),
+    "tiny": _PAPER.replace(
+        deter=32, stoch=4, classes=4, cnn_depth=4, units=32, layers=1, batch=4, length=5,
+        horizon=3, train_every=10, train_updates=1, pretrain_updates=2, lr_model=1e-3,
+        lr_critic=1e-3, lr_actor=1e-3, preset="tiny"),
 }
 
 

@@ -1,0 +1,81 @@
+"""A run's identity (:class:`RunConfig`) and its record beside every checkpoint (``run.json``).
+
+:func:`~needlebench.agents.registry.resolve` builds a :class:`RunConfig` once; the runner names
+and hashes the run from it and writes it as ``run.json`` at every mark, from which
+:func:`~needlebench.agents.registry.from_checkpoint` rebuilds the agent, as SB3's ``load`` does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..atomic import write_atomic
+
+RUN_RECORD = "run.json"
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One run's identity: the agent, its resolved config, and where and how it runs.
+
+    ``config`` is the agent's typed config (None for agents without hyperparameters);
+    ``overrides`` are the typed ``--set`` changes from the preset's (and variant's) values.
+    """
+
+    agent: str
+    config: Any = None
+    preset: str = "default"
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    task: str | None = None
+    protocol: str | None = None
+    device: str | None = None
+    threads: int | None = None
+
+    def config_dict(self) -> dict:
+        return {} if self.config is None else self.config.to_dict()
+
+    @property
+    def config_hash(self) -> str:
+        text = json.dumps(self.config_dict(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+
+def write_run_record(directory: str | os.PathLike, run: RunConfig, **extra: Any) -> Path:
+    """Write ``run.json``: ``run``'s identity plus ``extra`` (step, commit)."""
+    record = {"agent": run.agent, "preset": run.preset, "seed": run.seed,
+              "config": run.config_dict(), "overrides": dict(run.overrides), "task": run.task,
+              "protocol": run.protocol, **extra}
+    return write_atomic(Path(directory) / RUN_RECORD, json.dumps(record, indent=1) + "\n")
+
+
+def read_run_record(directory: str | os.PathLike) -> dict:
+    """A checkpoint's run record, or a clear error when it has none."""
+    path = Path(directory) / RUN_RECORD
+    if not path.is_file():
+        raise ValueError(f"{str(directory)!r} has no {RUN_RECORD}: not a needlebench checkpoint, "
+                         "or one written before run records (retrain it)")
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read {str(path)!r}: {exc}") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{str(path)!r} is not a run record (a JSON object)")
+    missing = {"agent", "preset", "seed", "config", "task", "protocol", "step"} - set(record)
+    if missing:
+        raise ValueError(f"{str(path)!r} lacks {', '.join(sorted(missing))}")
+    kinds = {"agent": str, "preset": str, "task": str, "protocol": str, "seed": int, "step": int,
+             "config": dict, "overrides": dict}
+    for key, kind in kinds.items():
+        value = record.get(key, {} if key == "overrides" else None)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ValueError(f"{str(path)!r}: {key} must be a {kind.__name__}, got {value!r}")
+    if record["seed"] < 0 or record["step"] < 0:
+        raise ValueError(f"{str(path)!r}: seed and step must be non-negative")
+    return record
