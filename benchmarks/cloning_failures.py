@@ -52,7 +52,7 @@ def main() -> None:
             t[0] += 1
             return got
 
-        episode = rollout(env, act, PROBE_SEED + k)
+        episode, _ = rollout(env, act, PROBE_SEED + k)
         wins += episode["success"]
         scene = env.unwrapped.scene
         top = ", ".join(f"{w}->{g} x{n}" for (w, g), n in wrong.most_common(2))

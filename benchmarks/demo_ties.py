@@ -59,7 +59,7 @@ def measure(plan, task: str, episodes: int, rng: np.random.Generator) -> dict[st
             agree[sigma] += plan(noisy, yaw, scene.jaw_closed, scene.grasped, *needle) == action
         return action
 
-    steps = sum(rollout(env, act, 50_000 + episode)["length"] for episode in range(episodes))
+    steps = sum(rollout(env, act, 50_000 + episode)[0]["length"] for episode in range(episodes))
     env.close()
     sizes = np.asarray(sizes)
     return {"decisions": steps, "tie_rate": float((sizes >= 2).mean()),
@@ -71,7 +71,7 @@ def success(task: str, episodes: int) -> str:
     """The demonstrator's success, median and longest successful episode on ``task``."""
     env = gym.make(task)
     agent = ScriptedAgent(env)
-    runs = [rollout(env, agent.act, seed) for seed in range(episodes)]
+    runs = [rollout(env, agent.act, seed)[0] for seed in range(episodes)]
     env.close()
     lengths = [r["length"] for r in runs if r["success"]]
     return (f"{task:32s} {len(lengths) / episodes:8.2f} {np.median(lengths):13.0f} "

@@ -58,8 +58,8 @@ def render_episode(task: str, out: str | os.PathLike, seed: int = 0, size: int =
         frames.append(frame(obs))
         return agent.act()
 
-    episode = rollout(env, act, seed)
-    frames.append(frame(episode["last_obs"]))
+    episode, last = rollout(env, act, seed)
+    frames.append(frame(last))
     env.close()
     # DSA panels are wide: key frames stack down; camera frames side by side.
     _save(frames, Path(out), stack=0 if obs_mode == "dsa" else 1)
@@ -94,15 +94,13 @@ def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
     the camera frame beside the agent's image input (the three DSA channels), the action taken
     on each frame. ``seed``: the first evaluation episode of its run by default; ``task``: its
     training task by default."""
-    from .agents.registry import from_checkpoint
-    from .agents.run_config import read_run_record
+    from .agents.registry import restore
     from .protocols.runner import env_factory
     from .protocols.specs import get_protocol
 
-    record = read_run_record(checkpoint)
-    agent = from_checkpoint(checkpoint)
-    task = task or record["task"]
-    seed = get_protocol(record["protocol"]).eval_seeds(record["seed"])[0] if seed is None else seed
+    run, agent = restore(checkpoint)
+    task = task or run.task
+    seed = get_protocol(run.protocol).eval_seeds(run.seed)[0] if seed is None else seed
     env = env_factory(task, agent, render_mode="rgb_array")()
     agent.bind(env)
     agent.reset()
@@ -121,9 +119,9 @@ def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
         frames.append(frame(obs, f"step {len(frames)}: {ACTION_NAMES[action]}"))
         return action
 
-    episode = rollout(env, act, seed)
+    episode, last = rollout(env, act, seed)
     t, result = episode["length"], "success" if episode["success"] else "failure"
-    frames.append(frame(episode["last_obs"], f"step {t}: {result}"))
+    frames.append(frame(last, f"step {t}: {result}"))
     env.close()
     _save(frames, Path(out))
     return f"{agent.name} on {task} seed {seed}: {result} in {t} steps -> {out}"

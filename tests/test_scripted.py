@@ -78,5 +78,5 @@ def test_equally_good_actions_are_the_commuting_moves():
         assert action in agent.equally_good()
         return action
 
-    assert rollout(env, act, 3)["length"] > 0
+    assert rollout(env, act, 3)[0]["length"] > 0
     env.close()

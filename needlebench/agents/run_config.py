@@ -46,7 +46,6 @@ class RunConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-
 def write_run_record(directory: str | os.PathLike, run: RunConfig, **extra: Any) -> Path:
     """Write ``run.json``: ``run``'s identity plus ``extra`` (step, commit)."""
     record = {"agent": run.agent, "preset": run.preset, "seed": run.seed,

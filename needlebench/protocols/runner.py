@@ -24,7 +24,7 @@ import gymnasium as gym
 from ..agents.base import Agent
 from ..agents.registry import build, resolve, restore
 from ..agents.run_config import RunConfig, read_run_record
-from ..rollout import record, rollout
+from ..rollout import rollout
 from ..tasks.wrappers import make_env
 from . import results
 from .digest import checkpoint_digest
@@ -48,7 +48,7 @@ def evaluate(agent: Agent, env: gym.Env, seeds: list[int]) -> list[dict]:
     episodes = []
     for seed in seeds:
         agent.reset()
-        episodes.append(record(rollout(env, agent.act, seed)))
+        episodes.append(rollout(env, agent.act, seed)[0])
     return episodes
 
 
@@ -158,7 +158,7 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
     marks = set(spec.eval_steps())
     writer = tensorboard(run_dir, start)
     bar = Progress(spec.train_steps, start, sys.stderr.isatty() if progress is None else progress,
-                    progress is not False)
+                   progress is not False)
     log.info("%s (%s) on %s, %s, seed %d: steps %d to %d -> %s", run.agent, run.preset, task,
              spec.id, seed, start, spec.train_steps, run_dir)
     t0 = time.perf_counter() - elapsed
@@ -179,7 +179,7 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         write(step, {"eval/success_rate": ev["success_rate"], "eval/mean_return": ev["mean_return"]})
         writer.flush()
         save_checkpoint(run_dir, agent, run, step=step,
-                         commit=run_env.get("git", {}).get("commit"))
+                        commit=run_env.get("git", {}).get("commit"))
         results.write_json(state_file, {"step": step, "evaluations": evaluations,
                                         "wall_time_s": time.perf_counter() - t0,
                                         "agent": run.config_hash, "environment": run_env})
