@@ -79,7 +79,8 @@ def _run(args: argparse.Namespace) -> int:
     from .protocols.runner import train
 
     path = train(args.agent, args.task, args.protocol, args.seed, args.out, preset=args.preset,
-                 device=args.device, overrides=parse_set(args.set), threads=args.threads)
+                 device=args.device, overrides=parse_set(args.set), threads=args.threads,
+                 checkpoint_every=args.checkpoint_every)
     return _report(path)
 
 
@@ -195,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change one hyperparameter of the preset (repeatable), e.g. --set "
                         "batch=16; unknown keys are refused with the valid ones")
+    r.add_argument("--checkpoint-every", type=_count(1), default=None, metavar="STEPS",
+                   help="also checkpoint every STEPS env steps between evaluation marks, so an "
+                        "interrupted run resumes from there (default: at marks only)")
     _torch_arguments(r)
     r.set_defaults(func=_run)
 

@@ -67,6 +67,67 @@ def test_a_run_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, mon
     assert [ep["seed"] for e in whole for ep in e["episodes"]] == TINY.eval_seeds(0) * 3
 
 
+def test_a_run_killed_between_marks_resumes_from_its_checkpoint_every(tmp_path, monkeypatch):
+    """``checkpoint_every`` saves between marks (no evaluation there); a resume starts from the
+    last one, gives the run's results, and records the code that resumed it where it differs."""
+    import needlebench.protocols.runner as runner
+
+    whole = _evaluations(train("random", TASK, TINY, 0, tmp_path / "whole", progress=False,
+                               checkpoint_every=15))
+    assert whole == _evaluations(train("random", TASK, TINY, 0, tmp_path / "plain",
+                                       progress=False))
+    plain = RandomAgent.train
+    monkeypatch.setattr(RandomAgent, "train", killed_at(plain, 50))
+    with pytest.raises(SystemExit, match="checkpoint at step 45"):
+        train("random", TASK, TINY, 0, tmp_path / "split", progress=False, checkpoint_every=15)
+    state = json.loads(next((tmp_path / "split").glob("*/progress.json")).read_text())
+    assert state["step"] == 45 and [e["step"] for e in state["evaluations"]] == [20, 40]
+    monkeypatch.setattr(RandomAgent, "train", plain)
+    started = state["environment"]["git"]
+    monkeypatch.setattr(runner, "environment", lambda: {"git": {"commit": "f" * 40,
+                                                                "dirty": False}})
+    path = train("random", TASK, TINY, 0, tmp_path / "split", progress=False)
+    assert _evaluations(path) == whole
+    data = json.loads(path.read_text())
+    assert data["git"] == {**started, "resumed": [{"step": 45, "commit": "f" * 40,
+                                                   "dirty": False}]}
+    assert results.problems(data) == []
+    with pytest.raises(ValueError, match="checkpoint_every must be a positive integer, got 0"):
+        train("random", TASK, TINY, 0, tmp_path / "zero", progress=False, checkpoint_every=0)
+
+
+def test_a_run_checkpointed_before_a_field_was_removed_resumes(tmp_path, monkeypatch):
+    """A progress file of another config hash resumes where its checkpoint's config differs only
+    by fields at their neutral value (a removed ``prefill_random=0``), and is refused else."""
+    spec = Protocol("test-compat-resume", "test", train_steps=40, eval_every=20, eval_episodes=1,
+                    demo_steps=20)
+    monkeypatch.setitem(PROTOCOLS, spec.id, spec)
+    from needlebench.agents.dreamer.agent import Dreamer
+
+    plain = Dreamer.train
+    monkeypatch.setattr(Dreamer, "train", killed_at(plain, 21))
+    with pytest.raises(SystemExit, match="checkpoint at step 20"):
+        train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny", progress=False)
+    monkeypatch.setattr(Dreamer, "train", plain)
+    run_dir = next(p for p in tmp_path.iterdir() if p.is_dir())
+
+    def saved_with(value):  # as the code before the field's removal wrote them
+        state = json.loads((run_dir / "progress.json").read_text())
+        (run_dir / "progress.json").write_text(json.dumps({**state, "agent": "0" * 12}))
+        for name in ("agent.json", "run.json"):
+            data = json.loads((run_dir / "checkpoint" / name).read_text())
+            data["config"]["prefill_random"] = value
+            (run_dir / "checkpoint" / name).write_text(json.dumps(data))
+
+    saved_with(500)
+    with pytest.raises(ValueError, match="holds a run with another config"):
+        train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny", progress=False)
+    saved_with(0)
+    data = json.loads(train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny",
+                            progress=False).read_text())
+    assert [e["step"] for e in data["evaluations"]] == [20, 40]
+
+
 def test_random_agent_episodes_replay_alone():
     first, second = np.zeros(5, np.float32), np.ones(5, np.float32)
 
@@ -248,6 +309,8 @@ def test_every_agent_refuses_unknown_presets_and_hyperparameters():
     (["run", "--agent", "random", "--out", "FILE"], "is a file"),
     (["run", "--agent", "random", "--seed", "9" * 300], "--seed: must be below 2**31"),
     (["run", "--agent", "dreamerfd", "--set", "batch"], "--set expects key=value"),
+    (["run", "--agent", "random", "--checkpoint-every", "0"],
+     "--checkpoint-every: must be at least 1, got 0"),
     (["eval", "--checkpoint", "FILE"], "has no run.json"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, args, message):

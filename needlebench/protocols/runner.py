@@ -2,8 +2,9 @@
 
 Evaluation belongs to the runner alone: a separate environment, its own seeds (the same
 episodes at every mark), only ``agent.act``, and every episode counted. At every mark the
-agent's checkpoint, its run record (``run.json``) and the progress so far are saved, so
-rerunning the same command after an interruption resumes from the last mark. A run holds an
+agent's checkpoint, its run record (``run.json``) and the progress so far are saved (and, with
+``checkpoint_every``, between marks too, without an evaluation), so rerunning the same command
+after an interruption resumes from the last checkpoint. A run holds an
 exclusive lock on its directory: a second run into the same directory is refused. A results
 file records the digest of the checkpoint it evaluated (:mod:`.digest`; a training run's is its
 final checkpoint's).
@@ -21,7 +22,7 @@ from typing import Any, Callable, Mapping
 
 import gymnasium as gym
 
-from ..agents.base import Agent
+from ..agents.base import Agent, same_config
 from ..agents.registry import build, resolve, restore
 from ..agents.run_config import RunConfig, read_run_record
 from ..rollout import rollout
@@ -97,13 +98,15 @@ def run_dir_name(run: RunConfig, evaluation: str | None = None) -> str:
 def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: str | os.PathLike,
           preset: str | None = None, device: str | None = None,
           progress: bool | None = None, overrides: Mapping[str, Any] | None = None,
-          threads: int | None = None) -> Path:
+          threads: int | None = None, checkpoint_every: int | None = None) -> Path:
     """Train ``agent_name`` on ``task`` under a training protocol; returns the results file.
 
     ``preset`` defaults to the protocol's (``smoke``) where the agent has it, else the agent's
     own default. ``overrides`` change hyperparameters of the preset (``--set key=value``).
     ``progress``: None shows a bar on a terminal and phase lines always; False is silent.
-    ``threads``: torch CPU threads (default: torch's own).
+    ``threads``: torch CPU threads (default: torch's own). ``checkpoint_every``: also save a
+    checkpoint to resume from every this many steps between marks (default: at marks only).
+    Neither is part of the run's identity.
     """
     spec = protocol if isinstance(protocol, Protocol) else get_protocol(protocol)
     if not spec.trains:
@@ -113,6 +116,10 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
         raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
     check_device(device)
+    if checkpoint_every is not None and (not isinstance(checkpoint_every, int)
+                                         or isinstance(checkpoint_every, bool)
+                                         or checkpoint_every < 1):
+        raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
     run = resolve(agent_name, preset, overrides, protocol_preset=spec.preset, seed=seed,
                   task=task, protocol=spec.id, device=device, threads=threads)
     out = check_out_dir(out)
@@ -121,7 +128,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     run_dir = out / run_dir_name(run)
     run_dir.mkdir(exist_ok=True)
     with locked(run_dir):
-        return _train(run, agent, spec, out, run_dir, progress)
+        return _train(run, agent, spec, out, run_dir, progress, checkpoint_every)
 
 
 def _set_threads(threads: int | None) -> None:
@@ -132,26 +139,29 @@ def _set_threads(threads: int | None) -> None:
 
 
 def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Path,
-           progress: bool | None) -> Path:
+           progress: bool | None, checkpoint_every: int | None) -> Path:
     task, seed = run.task, run.seed
     state_file = run_dir / "progress.json"
     final, old = run_dir / "checkpoint", run_dir / ".checkpoint.old"
     if old.exists() and not final.exists():  # killed between the two renames of a save
         os.replace(old, final)
     evaluations, start, elapsed, saved = [], 0, 0.0, {}
-    if state_file.exists():  # resume from the last checkpointed mark
+    if state_file.exists():  # resume from the last checkpoint
         saved = json.loads(state_file.read_text())
-        if saved["agent"] != run.config_hash:
-            raise ValueError(f"{str(run_dir)!r} holds a run with another config; use a new --out")
         start, elapsed = saved["step"], saved["wall_time_s"]
+        record = read_run_record(final) if start > 0 else None
+        # A checkpoint saved before a field was added or removed (at its neutral value) resumes.
+        if saved["agent"] != run.config_hash and not (record and same_config(
+                agent.config(), record["config"], agent.compatible_fields())):
+            raise ValueError(f"{str(run_dir)!r} holds a run with another config; use a new --out")
         evaluations = [e for e in saved["evaluations"] if e["step"] <= start]
-        if start > 0:
-            if read_run_record(run_dir / "checkpoint")["step"] != start:
+        if record:
+            if record["step"] != start:
                 raise ValueError(f"{str(run_dir)!r}: its checkpoint is not of step {start}, "
                                  "the progress file's; use a new --out")
-            agent.load(run_dir / "checkpoint")
+            agent.load(final)
     run_env = saved.get("environment") if start else None
-    run_env = run_env or environment()  # the code that trains, not the code at the end
+    run_env = _resumed(run_env, start) if run_env else environment()  # the code that trains
     make_env = env_factory(task, agent)
     eval_env = make_env()
     seeds = spec.eval_seeds(seed)
@@ -170,20 +180,22 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
     def callback(step: int, scalars: Mapping[str, float] | None = None) -> bool:
         bar.step(evaluations[-1]["success_rate"] if evaluations else None)
         write(step, scalars)
-        if step not in marks:
+        if step in marks:
+            ev = results.evaluation(step, task, evaluate(agent, eval_env, seeds))
+            evaluations.append(ev)
+            log.info("step %d: evaluation success %.2f over %d episodes", step,
+                     ev["success_rate"], ev["n_episodes"])
+            write(step, {"eval/success_rate": ev["success_rate"],
+                         "eval/mean_return": ev["mean_return"]})
+        elif not checkpoint_every or step % checkpoint_every:
             return False
-        ev = results.evaluation(step, task, evaluate(agent, eval_env, seeds))
-        evaluations.append(ev)
-        log.info("step %d: evaluation success %.2f over %d episodes", step, ev["success_rate"],
-                 ev["n_episodes"])
-        write(step, {"eval/success_rate": ev["success_rate"], "eval/mean_return": ev["mean_return"]})
         writer.flush()
         save_checkpoint(run_dir, agent, run, step=step,
                         commit=run_env.get("git", {}).get("commit"))
         results.write_json(state_file, {"step": step, "evaluations": evaluations,
                                         "wall_time_s": time.perf_counter() - t0,
                                         "agent": run.config_hash, "environment": run_env})
-        return True
+        return step in marks
 
     try:
         agent.train(make_env, spec.train_steps, callback, run_dir, start_step=start,
@@ -201,6 +213,14 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
                          time.perf_counter() - t0, run_env,
                          checkpoint_digest(final) if final.is_dir() else None)
     return _write_results(out / f"{run_dir.name}.json", data)
+
+
+def _resumed(run_env: dict, start: int) -> dict:
+    """The run's environment from its start, with this resume's code added where it differs."""
+    now, git = environment()["git"], run_env["git"]
+    if (now["commit"], now["dirty"]) != (git.get("commit"), git.get("dirty")):
+        run_env["git"].setdefault("resumed", []).append({"step": start, **now})
+    return run_env
 
 
 def _write_results(path: Path, data: dict) -> Path:
