@@ -33,7 +33,8 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ValueError("sweep needs --agents (or agents in --grid)")
     result = run_sweep(Grid(**kw), args.out, address=args.address, num_cpus=args.num_cpus,
                        cpus_per_run=args.cpus_per_run, gpus_per_run=args.gpus_per_run,
-                       max_retries=args.max_retries, device=args.device)
+                       max_retries=args.max_retries, device=args.device,
+                       checkpoint_every=args.checkpoint_every)
     if args.submit:
         submit_new(result, args.leaderboard_dir)
         for path in result.submitted:
@@ -71,6 +72,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--gpus-per-run", type=float, default=0, help="default 0")
     s.add_argument("--max-retries", type=int, default=2, help="retries of a run whose worker "
                    "died (default 2); a run that raises is not retried")
+    s.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+                   help="each run also checkpoints every STEPS env steps between marks, so a "
+                        "retried run resumes from there (default: at marks only)")
     s.add_argument("--device", help="torch device (default: cuda with --gpus-per-run, else cpu)")
     s.add_argument("--submit", action="store_true", help="submit every new results file to "
                    "the leaderboard")

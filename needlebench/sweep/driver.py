@@ -78,15 +78,19 @@ def _board(ray):
 def run_sweep(grid: Grid, out: str | os.PathLike = "runs", *, address: str | None = None,
               num_cpus: int | None = None, cpus_per_run: float = 1, gpus_per_run: float = 0,
               max_retries: int = 2, device: str | None = None, poll_s: float = 2.0,
-              stream: TextIO | None = None, live: bool | None = None) -> SweepResult:
+              stream: TextIO | None = None, live: bool | None = None,
+              checkpoint_every: int | None = None) -> SweepResult:
     """Run every job of ``grid`` not already done in ``out`` as a Ray task; see the README.
 
     Without ``address`` (and no Ray already initialised) a local Ray with ``num_cpus`` (default:
     every core) starts and stops here. ``live``: redraw a table (default: ``stream`` is a TTY);
-    otherwise one line per state change.
+    otherwise one line per state change. ``checkpoint_every``: each training run's checkpoints
+    between marks, so a retried run resumes near where its worker died.
     """
     if cpus_per_run <= 0 or gpus_per_run < 0 or max_retries < 0:
         raise ValueError("--cpus-per-run must be > 0, --gpus-per-run and --max-retries >= 0")
+    if checkpoint_every is not None and checkpoint_every < 1:
+        raise ValueError(f"--checkpoint-every must be at least 1, got {checkpoint_every}")
     if address and num_cpus:
         raise ValueError("--num-cpus sizes a local Ray; cluster nodes set theirs at `ray start`")
     stream = stream or sys.stdout
@@ -120,13 +124,14 @@ def run_sweep(grid: Grid, out: str | os.PathLike = "runs", *, address: str | Non
             start_local(ray, num_cpus or os.cpu_count())
     try:
         return _follow(ray, grid, statuses, out, view, cpus_per_run, gpus_per_run,
-                       max_retries, device, poll_s)
+                       max_retries, device, poll_s, checkpoint_every)
     finally:
         if started_here:
             ray.shutdown()
 
 
-def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, poll_s):
+def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, poll_s,
+            checkpoint_every):
     have = ray.cluster_resources()
     if cpus > have.get("CPU", 0) or gpus > have.get("GPU", 0):
         raise ValueError(f"one run asks for {cpus} CPUs and {gpus} GPUs; the Ray cluster has "
@@ -139,7 +144,8 @@ def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, pol
     pending: dict = {}
 
     def launch(job: Job) -> None:
-        pending[task.remote(job, str(out.resolve()), device, threads, board)] = job
+        pending[task.remote(job, str(out.resolve()), device, threads, board,
+                            checkpoint_every)] = job
 
     launched, by_name = 0, {st.job.name: st for st in statuses.values()}
     for st in statuses.values():

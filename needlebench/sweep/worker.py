@@ -12,7 +12,8 @@ from pathlib import Path
 from .grid import Job
 
 
-def run_job(job: Job, out: str, device: str | None, threads: int, board=None) -> dict:
+def run_job(job: Job, out: str, device: str | None, threads: int, board=None,
+            checkpoint_every: int | None = None) -> dict:
     """Run ``job`` with the runner; returns the results file's name, text and node."""
     node = socket.gethostname()
     if board is not None:
@@ -21,7 +22,8 @@ def run_job(job: Job, out: str, device: str | None, threads: int, board=None) ->
 
     if job.evaluation is None:
         path = runner.train(job.agent, job.task, job.train_protocol, job.seed, out,
-                            preset=job.preset, device=device, progress=False, threads=threads)
+                            preset=job.preset, device=device, progress=False, threads=threads,
+                            checkpoint_every=checkpoint_every)
     else:
         path = runner.evaluate_checkpoint(Path(out) / job.run_name / "checkpoint",
                                           job.evaluation, out, device=device, threads=threads)
