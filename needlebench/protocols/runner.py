@@ -219,7 +219,7 @@ def _resumed(run_env: dict, start: int) -> dict:
     """The run's environment from its start, with this resume's code added where it differs."""
     now, git = environment()["git"], run_env["git"]
     if (now["commit"], now["dirty"]) != (git.get("commit"), git.get("dirty")):
-        run_env["git"].setdefault("resumed", []).append({"step": start, **now})
+        git.setdefault("resumed", []).append({"step": start, **now})
     return run_env
 
 
