@@ -141,6 +141,18 @@ def test_killed_worker_resumes_and_failure_is_reported(kill_dir, tmp_path):
     assert problems(load(states[2].file)) == []
 
 
+def test_a_retried_run_resumes_from_its_checkpoint_between_marks(kill_dir, tmp_path):
+    killed = "random-NeedlePick-Standard-v0-smoke-s7"
+    (kill_dir / f"{killed}.kill").touch()  # dies at its first checkpoint, before the first mark
+    result = run_sweep(Grid(agents="random", seeds="7", protocol="smoke"), tmp_path,
+                       max_retries=1, poll_s=0.2, stream=io.StringIO(), checkpoint_every=100)
+    assert result.exit_code == 0 and result.statuses[0].attempts == 2
+    marks = [line.split() for line in (kill_dir / f"{killed}.log").read_text().splitlines()]
+    assert [step for _, step in marks] == ["100", "200", "300", "400"]  # resumed at 100
+    assert marks[0][0] != marks[1][0] == marks[3][0]
+    assert [e["step"] for e in load(result.statuses[0].file)["evaluations"]] == [200, 400]
+
+
 def test_sweep_without_ray_or_with_bad_arguments(monkeypatch, capsys, tmp_path):
     assert main(["sweep", "--agents", "dreamerfd", "--preset", "nonsense", "--out",
                  str(tmp_path)]) == 2

@@ -66,8 +66,9 @@ def _board(ray):
         def __init__(self) -> None:
             self.seen: dict[str, tuple[int, str]] = {}
 
-        def started(self, name: str, node: str) -> None:
+        def started(self, name: str, node: str) -> int:
             self.seen[name] = (self.seen.get(name, (0, ""))[0] + 1, node)
+            return self.seen[name][0]
 
         def snapshot(self) -> dict[str, tuple[int, str]]:
             return self.seen
@@ -167,6 +168,7 @@ def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, pol
                         raise RuntimeError("invalid results file: " + "; ".join(found))
                     st.file = write_atomic(out / got["file"], got["text"])
                     st.state, st.success, st.node = "done", _success(data), got["node"]
+                    st.attempts = got["attempt"]
                 except (ray.exceptions.RayError, RuntimeError) as exc:  # the job raised, or
                     cause = getattr(exc, "cause", None) or exc  # its worker died for good
                     text = (str(cause).strip().splitlines() or [""])[0]

@@ -14,10 +14,14 @@ from .grid import Job
 
 def run_job(job: Job, out: str, device: str | None, threads: int, board=None,
             checkpoint_every: int | None = None) -> dict:
-    """Run ``job`` with the runner; returns the results file's name, text and node."""
+    """Run ``job`` with the runner; returns the results file's name, text, node and attempt
+    (counted by ``board``, 1 without one)."""
     node = socket.gethostname()
+    attempt = 1
     if board is not None:
-        board.started.remote(job.name, node)
+        import ray
+
+        attempt = ray.get(board.started.remote(job.name, node))
     from ..protocols import runner
 
     if job.evaluation is None:
@@ -27,4 +31,4 @@ def run_job(job: Job, out: str, device: str | None, threads: int, board=None,
     else:
         path = runner.evaluate_checkpoint(Path(out) / job.run_name / "checkpoint",
                                           job.evaluation, out, device=device, threads=threads)
-    return {"file": path.name, "text": path.read_text(), "node": node}
+    return {"file": path.name, "text": path.read_text(), "node": node, "attempt": attempt}
