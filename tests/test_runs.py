@@ -1,6 +1,7 @@
 """Runs: locks, faithful resume, run records, --set overrides, the smoke protocol's size."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,6 +97,28 @@ def test_a_run_killed_between_marks_resumes_from_its_checkpoint_every(tmp_path, 
         train("random", TASK, TINY, 0, tmp_path / "zero", progress=False, checkpoint_every=0)
 
 
+def test_a_kill_between_the_checkpoint_and_its_progress_copy_resumes(tmp_path, monkeypatch):
+    """The progress is saved inside the checkpoint: a kill after the checkpoint's rename and
+    before the run folder's copy of the progress resumes from that checkpoint, as if unbroken."""
+    whole = _evaluations(train("random", TASK, TINY, 0, tmp_path / "whole", progress=False,
+                               checkpoint_every=15))
+    plain = results.write_json
+
+    def killed(path, data):
+        if Path(path).name == "progress.json" and data["step"] == 45:
+            raise KeyboardInterrupt
+        return plain(path, data)
+
+    monkeypatch.setattr(results, "write_json", killed)
+    with pytest.raises(SystemExit, match="checkpoint at step 45"):
+        train("random", TASK, TINY, 0, tmp_path / "split", progress=False, checkpoint_every=15)
+    run_dir = next((tmp_path / "split").iterdir())
+    assert json.loads((run_dir / "progress.json").read_text())["step"] == 40  # the copy lags
+    monkeypatch.setattr(results, "write_json", plain)
+    path = train("random", TASK, TINY, 0, tmp_path / "split", progress=False, checkpoint_every=15)
+    assert _evaluations(path) == whole
+
+
 def test_a_run_checkpointed_before_a_field_was_removed_resumes(tmp_path, monkeypatch):
     """A progress file of another config hash resumes where its checkpoint's config differs only
     by fields at their neutral value (a removed ``prefill_random=0``), and is refused else."""
@@ -111,7 +134,8 @@ def test_a_run_checkpointed_before_a_field_was_removed_resumes(tmp_path, monkeyp
     monkeypatch.setattr(Dreamer, "train", plain)
     run_dir = next(p for p in tmp_path.iterdir() if p.is_dir())
 
-    def saved_with(value):  # as the code before the field's removal wrote them
+    def saved_with(value):  # as the code before the field's removal wrote them, with the
+        (run_dir / "checkpoint" / "progress.json").unlink(missing_ok=True)  # progress beside
         state = json.loads((run_dir / "progress.json").read_text())
         (run_dir / "progress.json").write_text(json.dumps({**state, "agent": "0" * 12}))
         for name in ("agent.json", "run.json"):

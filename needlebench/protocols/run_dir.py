@@ -1,16 +1,18 @@
 """A run's directory: the output folder checked, the run's lock, its checkpoint saved with its
-run record as one unit, and its TensorBoard writer."""
+run record and progress as one unit, and its TensorBoard writer."""
 
 from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import os
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, Mapping
 
 from ..agents.base import Agent
 from ..agents.run_config import RunConfig, write_run_record
+from ..atomic import write_atomic
 
 
 def check_out_dir(out: str | os.PathLike) -> Path:
@@ -52,14 +54,20 @@ def locked(run_dir: Path) -> Iterator[None]:
         os.close(fd)  # closing releases the lock
 
 
-def save_checkpoint(run_dir: Path, agent: Agent, run: RunConfig, **extra: Any) -> None:
-    """The agent and its run record as one unit: written beside, then renamed into place."""
+PROGRESS = "progress.json"
+
+
+def save_checkpoint(run_dir: Path, agent: Agent, run: RunConfig, progress: Mapping[str, Any],
+                    **extra: Any) -> None:
+    """The agent, its run record and the run's progress as one unit: written beside, then
+    renamed into place (a kill at any point leaves the last unit whole)."""
     import shutil
 
     final, tmp, old = (run_dir / n for n in ("checkpoint", ".checkpoint.tmp", ".checkpoint.old"))
     shutil.rmtree(tmp, ignore_errors=True)
     agent.save(tmp)
     write_run_record(tmp, run, **extra)
+    write_atomic(tmp / PROGRESS, json.dumps(progress, indent=1, allow_nan=False) + "\n")
     if final.exists():
         os.replace(final, old)
     os.replace(tmp, final)

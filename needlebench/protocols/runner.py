@@ -2,12 +2,12 @@
 
 Evaluation belongs to the runner alone: a separate environment, its own seeds (the same
 episodes at every mark), only ``agent.act``, and every episode counted. At every mark the
-agent's checkpoint, its run record (``run.json``) and the progress so far are saved (and, with
-``checkpoint_every``, between marks too, without an evaluation), so rerunning the same command
-after an interruption resumes from the last checkpoint. A run holds an
-exclusive lock on its directory: a second run into the same directory is refused. A results
-file records the digest of the checkpoint it evaluated (:mod:`.digest`; a training run's is its
-final checkpoint's).
+agent's checkpoint, its run record (``run.json``) and the progress so far are saved as one
+unit (and, with ``checkpoint_every``, between marks too, without an evaluation), so rerunning
+the same command after an interruption at any point resumes from the last checkpoint. A run
+holds an exclusive lock on its directory: a second run into the same directory is refused. A
+results file records the digest of the checkpoint it evaluated (:mod:`.digest`; a training
+run's is its final checkpoint's).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from . import results
 from .digest import checkpoint_digest
 from .environment import environment
 from .progress import Progress
-from .run_dir import check_out_dir, locked, save_checkpoint, tensorboard
+from .run_dir import PROGRESS, check_out_dir, locked, save_checkpoint, tensorboard
 from .specs import PROTOCOLS, Protocol, get_protocol
 
 log = logging.getLogger(__name__)
@@ -141,13 +141,13 @@ def _set_threads(threads: int | None) -> None:
 def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Path,
            progress: bool | None, checkpoint_every: int | None) -> Path:
     task, seed = run.task, run.seed
-    state_file = run_dir / "progress.json"
+    state_file = run_dir / PROGRESS  # a copy for watchers (a sweep); the checkpoint's is the truth
     final, old = run_dir / "checkpoint", run_dir / ".checkpoint.old"
     if old.exists() and not final.exists():  # killed between the two renames of a save
         os.replace(old, final)
-    evaluations, start, elapsed, saved = [], 0, 0.0, {}
-    if state_file.exists():  # resume from the last checkpoint
-        saved = json.loads(state_file.read_text())
+    evaluations, start, elapsed = [], 0, 0.0
+    saved = _saved(run_dir)
+    if saved:  # resume from the last checkpoint
         start, elapsed = saved["step"], saved["wall_time_s"]
         record = read_run_record(final) if start > 0 else None
         # A checkpoint saved before a field was added or removed (at its neutral value) resumes.
@@ -190,11 +190,11 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         elif not checkpoint_every or step % checkpoint_every:
             return False
         writer.flush()
-        save_checkpoint(run_dir, agent, run, step=step,
+        state = {"step": step, "evaluations": evaluations, "wall_time_s": time.perf_counter() - t0,
+                 "agent": run.config_hash, "environment": run_env}
+        save_checkpoint(run_dir, agent, run, state, step=step,
                         commit=run_env.get("git", {}).get("commit"))
-        results.write_json(state_file, {"step": step, "evaluations": evaluations,
-                                        "wall_time_s": time.perf_counter() - t0,
-                                        "agent": run.config_hash, "environment": run_env})
+        results.write_json(state_file, state)
         return step in marks
 
     try:
@@ -202,7 +202,7 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
                     demo_steps=spec.demo_steps)
     except KeyboardInterrupt:
         bar.close()
-        done = json.loads(state_file.read_text())["step"] if state_file.exists() else 0
+        done = _saved(run_dir).get("step", 0)
         raise SystemExit(f"\ninterrupted: checkpoint at step {done} in {run_dir}; rerun the "
                          "same command to resume") from None
     finally:
@@ -213,6 +213,15 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
                          time.perf_counter() - t0, run_env,
                          checkpoint_digest(final) if final.is_dir() else None)
     return _write_results(out / f"{run_dir.name}.json", data)
+
+
+def _saved(run_dir: Path) -> dict:
+    """The progress saved with the run's checkpoint ({} before the first one); a checkpoint
+    from before progress moved into it has its progress beside it."""
+    for path in (run_dir / "checkpoint" / PROGRESS, run_dir / PROGRESS):
+        if path.is_file():
+            return json.loads(path.read_text())
+    return {}
 
 
 def _resumed(run_env: dict, start: int) -> dict:
