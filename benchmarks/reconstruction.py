@@ -6,8 +6,11 @@ Takes demonstration episodes from the run's own ``demos/`` (fresh ones from prob
 the run has none), filters each through the world model (posterior states, actions as
 executed) and decodes them. The PNG has three rows per episode: the input, the
 reconstruction, and |error| x4, every ``--every``-th step. Prints the mean squared error per
-pixel (in [0, 1] units) over all steps and over the needle's pixels (channel 1, the needle
-depth inside the zoom box, non-zero), where a policy must see the needle to act.
+pixel (in [0, 1] units) over all steps, over the needle's pixels (channel 1, the needle depth
+inside the zoom box, non-zero), where a policy must see the needle to act, and over the
+gripper's pixels in the full view outside the box (channel 0 between 0 and the box's 255,
+below the scalar rows), which tell where the gripper is before it enters the box; with the
+share of those the reconstruction draws at least half as bright ("drawn").
 """
 
 from __future__ import annotations
@@ -62,7 +65,7 @@ def main() -> None:
             collect_demos(env_factory(record["task"], agent), 40 * args.episodes, demos,
                           agent.obs_mode, PROBE_SEED)
         episodes = Replay(demos).episodes[:args.episodes]
-    rows, err_all, err_needle = [], [], []
+    rows, err_all, err_needle, err_gripper, drawn = [], [], [], [], []
     for ep in episodes:
         x, y = reconstruct(agent, ep)
         diff = np.abs(x.astype(np.int16) - y.astype(np.int16))
@@ -70,6 +73,12 @@ def main() -> None:
         mask = x[..., 1] > 0
         if mask.any():
             err_needle.append(((diff[mask] / 255.0) ** 2).mean())
+        gripper = (x[..., 0] > 0) & (x[..., 0] < 255)
+        gripper[:, :2] = False  # the scalar rows
+        if gripper.any():
+            err_gripper.append(((diff[..., 0][gripper] / 255.0) ** 2).mean())
+            drawn.append((2 * y[..., 0][gripper].astype(np.int16)
+                          >= x[..., 0][gripper]).mean())
         keep = slice(0, len(x), args.every)
         rows += [np.concatenate(list(a[keep]), axis=1)
                  for a in (x, y, np.clip(diff * 4, 0, 255).astype(np.uint8))]
@@ -79,8 +88,9 @@ def main() -> None:
                                                  Image.NEAREST).save(args.out)
     step = read_run_record(args.checkpoint)["step"]
     print(f"{args.checkpoint} (step {step}): {len(episodes)} episodes, per-pixel MSE "
-          f"{np.mean(err_all):.4f} over all pixels, {np.mean(err_needle):.4f} on the needle's "
-          f"-> {args.out}")
+          f"{np.mean(err_all):.4f} over all pixels, {np.mean(err_needle):.4f} on the needle's, "
+          f"{np.mean(err_gripper):.4f} on the gripper's outside the box "
+          f"({np.mean(drawn):.2f} drawn) -> {args.out}")
 
 
 if __name__ == "__main__":
