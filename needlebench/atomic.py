@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 
 @contextmanager
@@ -29,3 +30,8 @@ def write_atomic(path: str | os.PathLike, content: bytes | str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
+
+
+def write_json(path: str | os.PathLike, data: Any) -> Path:
+    """Write JSON to ``path`` atomically (no NaN or infinity); returns ``path``."""
+    return write_atomic(path, json.dumps(data, indent=1, allow_nan=False) + "\n")

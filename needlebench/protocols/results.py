@@ -17,7 +17,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from .. import atomic
+from ..atomic import write_json as write_json  # results.write_json: runs and tests call it here
 from ..tasks.fsm import HORIZON
 from .environment import environment
 from .plausible import episode_problem
@@ -262,8 +262,3 @@ def load(path: str | os.PathLike) -> Any:
         return loads(text)
     except ValueError as exc:
         raise ValueError(f"{str(path)!r} is {exc}") from None
-
-
-def write_json(path: str | os.PathLike, data: Any) -> Path:
-    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
-    return atomic.write_atomic(path, json.dumps(data, indent=1, allow_nan=False) + "\n")

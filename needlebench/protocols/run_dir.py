@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import json
 import os
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
 from ..agents.base import Agent
 from ..agents.run_config import RunConfig, write_run_record
-from ..atomic import write_atomic
+from ..atomic import write_json
 
 
 def check_out_dir(out: str | os.PathLike) -> Path:
@@ -67,7 +66,7 @@ def save_checkpoint(run_dir: Path, agent: Agent, run: RunConfig, progress: Mappi
     shutil.rmtree(tmp, ignore_errors=True)
     agent.save(tmp)
     write_run_record(tmp, run, **extra)
-    write_atomic(tmp / PROGRESS, json.dumps(progress, indent=1, allow_nan=False) + "\n")
+    write_json(tmp / PROGRESS, progress)
     if final.exists():
         os.replace(final, old)
     os.replace(tmp, final)
