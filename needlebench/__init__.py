@@ -11,4 +11,14 @@ __version__ = "0.1.0"
 
 register_all()
 
-__all__ = ["TASKS", "__version__"]
+
+def evaluate(policy, protocol: str, **kwargs):
+    """Evaluate any callable ``policy(obs) -> int`` under an evaluation protocol into a
+    results file; returns its path (:func:`needlebench.protocols.external.evaluate_policy`:
+    ``task``, ``obs_mode``, ``h_clutch``, ``name``, ``supervision``, ``seed``, ``out``)."""
+    from .protocols.external import evaluate_policy
+
+    return evaluate_policy(policy, protocol, **kwargs)
+
+
+__all__ = ["TASKS", "__version__", "evaluate"]

@@ -46,13 +46,14 @@ def _path(text: str) -> str:
 
 def _list(args: argparse.Namespace) -> int:
     from .agents import AGENTS, resolve
+    from .agents.registry import check_agent, plugins
     from .protocols.specs import PROTOCOLS
     from .tasks.registry import TASKS
 
     if args.agent is not None:  # one agent's settable hyperparameters on its (default) preset
-        run, spec = resolve(args.agent, args.preset), AGENTS[args.agent]
+        run, spec = resolve(args.agent, args.preset), check_agent(args.agent)
         fields = spec.fields(run.preset)
-        print(f"{args.agent}, preset {run.preset}: "
+        print(f"{run.agent} ({spec.source}), preset {run.preset}: "
               + ("no hyperparameters" if not fields else f"{len(fields)} settable with --set"))
         for key, value in fields.items():
             print(f"  {key:24s} {value!r}")
@@ -64,7 +65,10 @@ def _list(args: argparse.Namespace) -> int:
     print("agents:")
     for name, spec in sorted(AGENTS.items()):
         presets = f"presets: {', '.join(spec.presets)}" if spec.presets else "no presets"
-        print(f"  {name:34s} {spec.family}; {presets}")
+        print(f"  {name:34s} needlebench; {spec.family}; {presets}")
+    for name, value, dist in plugins():  # entry points, listed without importing them
+        refused = "; refused: shadows a built-in agent" if name in AGENTS else ""
+        print(f"  {name:34s} {dist}; plugin {value}{refused}")
     print("protocols:")
     for spec in PROTOCOLS.values():
         print(f"  {spec.id:34s} {spec.description}")
@@ -94,16 +98,50 @@ def _report(path: Path) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from .agents.registry import parse_set
+    from .protocols import external
     from .protocols.results import load
     from .protocols.runner import evaluate_checkpoint
 
-    path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device,
-                               threads=args.threads)
+    if (args.checkpoint is None) == (args.checkpoints is None):
+        return _fail("eval: give one of --checkpoint DIR and --checkpoints 'DIR/step-{step}'")
+    common = {"device": args.device, "threads": args.threads}
+    built = {"preset": args.preset, "overrides": parse_set(args.set), "seed": args.seed or 0,
+             "task": args.task or "NeedlePick-Standard-v0", **common}
+    if args.checkpoints is not None:
+        if args.agent is None:
+            return _fail("eval --checkpoints needs --agent NAME (the class that loads them)")
+        path = external.evaluate_marks(args.agent, args.checkpoints, args.protocol, args.out,
+                                       **built)
+    elif args.agent is not None and not (Path(args.checkpoint) / "run.json").is_file():
+        path = external.evaluate_weights(args.agent, args.checkpoint, args.protocol, args.out,
+                                         trained_steps=args.trained_steps, **built)
+    else:
+        _record_only(args)
+        path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out,
+                                   trust_code=args.trust_code or args.agent is not None, **common)
     data = load(path)
     for e in data["evaluations"]:
         print(f"  {e['task']:34s} success {e['success_rate']:.2f} ({e['n_episodes']} episodes)")
     print(path)
     return 0
+
+
+def _record_only(args: argparse.Namespace) -> None:
+    """Refuse options that a checkpoint with a run record takes from the record, and an
+    ``--agent`` other than the record's."""
+    given = [f"--{k.replace('_', '-')}" for k in ("preset", "seed", "task", "trained_steps")
+             if getattr(args, k) not in (None, 0)] + (["--set"] if args.set else [])
+    if given:
+        raise ValueError(f"eval: {', '.join(given)}: {args.checkpoint!r} has a run record, "
+                         "which says how its agent was built")
+    if args.agent is not None:
+        from .agents.run_config import read_run_record
+
+        record = read_run_record(args.checkpoint)
+        if args.agent not in (record["agent"], record.get("entry")):
+            raise ValueError(f"eval: {args.checkpoint!r} holds agent "
+                             f"{record.get('entry') or record['agent']!r}, not {args.agent!r}")
 
 
 def _demos(args: argparse.Namespace) -> int:
@@ -173,24 +211,25 @@ def build_parser() -> argparse.ArgumentParser:
     from .agents import AGENTS
     from .protocols.specs import PROTOCOLS
 
-    agents = sorted(AGENTS)
-    presets = sorted({p for spec in AGENTS.values() for p in spec.presets})
+    agents = ", ".join(sorted(AGENTS))
+    agent_help = (f"a built-in agent ({agents}), an installed plugin's name (entry point group "
+                  "needlebench.agents) or package.module:ClassName; importing a plugin runs it")
     parser = _Parser(prog="needlebench", description="needle-picking benchmark")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     ls = sub.add_parser("list", help="list tasks, agents and protocols, or one agent's "
                         "settable hyperparameters (--agent)")
-    ls.add_argument("--agent", default=None, choices=agents)
-    ls.add_argument("--preset", default=None, choices=presets)
+    ls.add_argument("--agent", default=None, help=agent_help)
+    ls.add_argument("--preset", default=None)
     ls.set_defaults(func=_list)
 
     r = sub.add_parser("run", help="train an agent under a protocol and write a results file")
-    r.add_argument("--agent", default="dreamerfd", choices=agents)
+    r.add_argument("--agent", default="dreamerfd", help=agent_help)
     r.add_argument("--task", default="NeedlePick-Standard-v0")
     r.add_argument("--protocol", default="quick-train",
                    choices=[p.id for p in PROTOCOLS.values() if p.trains])
     r.add_argument("--seed", type=_count(0), default=0)
     r.add_argument("--out", type=_path, default="runs")
-    r.add_argument("--preset", default=None, choices=presets,
+    r.add_argument("--preset", default=None,
                    help="agent preset (default: the protocol's, else paper with CUDA, cpu "
                         "without; PPO: default)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -204,9 +243,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness, "
                        "family-transfer)")
-    e.add_argument("--checkpoint", required=True)
-    e.add_argument("--protocol", default="paper-transfer",
-                   choices=[p.id for p in PROTOCOLS.values() if not p.trains])
+    e.add_argument("--checkpoint", default=None,
+                   help="a checkpoint: needlebench's (with run.json), or any directory the "
+                        "--agent's load reads")
+    e.add_argument("--checkpoints", default=None, metavar="'DIR/step-{step}'",
+                   help="a training protocol's marks, evaluated afterwards: the --agent loaded "
+                        "from the directory saved at each mark")
+    e.add_argument("--protocol", default="paper-transfer", choices=list(PROTOCOLS))
+    e.add_argument("--agent", default=None,
+                   help=f"{agent_help}; for a checkpoint without run.json, or to name the "
+                        "outside agent a run record holds")
+    e.add_argument("--preset", default=None, help="the --agent's preset (no run.json)")
+    e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a hyperparameter of the --agent (no run.json), as for run")
+    e.add_argument("--seed", type=_count(0), default=None,
+                   help="its training seed (no run.json; picks the episodes; default 0)")
+    e.add_argument("--task", default=None, help="the task it trained on (no run.json; default "
+                   "NeedlePick-Standard-v0)")
+    e.add_argument("--trained-steps", type=_count(0), default=0,
+                   help="environment steps it trained for (no run.json; recorded)")
+    e.add_argument("--trust-code", action="store_true",
+                   help="rebuild the outside agent a run record names: this imports and runs "
+                        "its code")
     e.add_argument("--out", type=_path, default="runs")
     _torch_arguments(e)
     e.set_defaults(func=_eval)

@@ -230,7 +230,7 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
         train("dreamerfd", "NeedlePick-Standard-v0", spec, 0, tmp_path, preset="tiny")
     run = next(p for p in tmp_path.iterdir() if p.is_dir())
     # The checkpoint's replay (the episodes finished by step 120) and the demonstrations.
-    kept = torch.load(run / "checkpoint" / "model.pt", weights_only=False)["replay_episodes"]
+    kept = torch.load(run / "checkpoint" / "model.pt", weights_only=True)["replay_episodes"]
     replay_files = sorted(run.glob("replay/ep-*.npz"))
     assert 0 < kept <= len(replay_files)
     before = {p.relative_to(run): p.read_bytes()

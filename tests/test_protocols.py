@@ -204,11 +204,11 @@ def _cli(*args):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["run", "--agent", "dreamerx"], "invalid choice: 'dreamerx'"),
+    (["run", "--agent", "dreamerx"], "unknown agent 'dreamerx'"),
     (["run", "--task", "NeedlePick-Huge-v0"], "unknown task 'NeedlePick-Huge-v0'"),
     (["run", "--protocol", "fast"], "invalid choice: 'fast'"),
     (["run", "--agent", "random", "--out", "/proc/nope"], "not writable"),
-    (["run", "--agent", "dreamerfd", "--preset", "huge"], "invalid choice: 'huge'"),
+    (["run", "--agent", "dreamerfd", "--preset", "huge"], "unknown preset 'huge'"),
     (["run", "--protocol", "paper-transfer"], "invalid choice: 'paper-transfer'"),
     (["eval", "--checkpoint", "/no/such/ckpt"], "not a needlebench checkpoint"),
 ])

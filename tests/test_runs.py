@@ -203,7 +203,7 @@ def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path
     finished = len(list(tmp_path.glob("*/replay/ep-*.npz")))
     assert calls == list(range(finished + 1))  # one seed per episode, in order
     model = next(tmp_path.glob("*/checkpoint/model.pt"))
-    kept = torch.load(model, weights_only=False)["replay_episodes"]
+    kept = torch.load(model, weights_only=True)["replay_episodes"]
     assert 0 < kept < finished  # an episode finished between the mark at 150 and the kill
     calls.clear()
     monkeypatch.setattr(dreamer.Dreamer, "train", plain)

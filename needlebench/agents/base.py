@@ -22,6 +22,8 @@ from typing import Any, Callable, Mapping, Protocol
 
 import gymnasium as gym
 
+from ..untrusted import read_json
+
 EnvFactory = Callable[[], gym.Env]
 
 
@@ -96,7 +98,9 @@ def check_checkpoint(directory: Path, name: str) -> dict:
     meta = Path(directory) / "agent.json"
     if not meta.is_file():
         raise ValueError(f"{str(directory)!r} is not a needlebench checkpoint (no agent.json)")
-    info = json.loads(meta.read_text())
+    info = read_json(meta)
+    if not isinstance(info, dict):
+        raise ValueError(f"{str(meta)!r} is not an agent record (a JSON object)")
     if info.get("agent") != name:
         raise ValueError(f"checkpoint {str(directory)!r} belongs to agent {info.get('agent')!r}, "
                          f"not {name!r}")

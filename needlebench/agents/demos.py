@@ -24,6 +24,7 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..tasks.actions import IDLE
+from ..untrusted import read_json
 from .collector import Collector
 from .replay import Replay
 from .scripted import ScriptedAgent
@@ -33,7 +34,7 @@ RECORD = "demos.json"
 
 def _load_record(directory: Path, n_episodes: int) -> dict:
     path = directory / RECORD
-    record = json.loads(path.read_text()) if path.exists() else {"env_spec": None, "episodes": []}
+    record = read_json(path) if path.exists() else {"env_spec": None, "episodes": []}
     # Episodes saved before their record (an interruption, or an older version) have none.
     episodes = record["episodes"][:n_episodes]
     record["episodes"] = episodes + [None] * (n_episodes - len(episodes))

@@ -11,11 +11,16 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
 from ..atomic import atomic_path
+from ..untrusted import MAX_JSON_BYTES, load_torch, loads
 from .base import Agent, Callback, EnvFactory, check_checkpoint
+
+CHECKPOINT = "ppo.pt"  # the policy, optimiser, counters and random state, as data
+LEGACY = "ppo.zip"  # SB3's own save, written before: read as data by legacy_state
 
 
 @dataclass(frozen=True)
@@ -47,6 +52,11 @@ class PPOConfig:
         return dataclasses.asdict(self)
 
 
+def supervision(config: Mapping[str, Any]) -> str:
+    """What PPO with ``config`` learns from: the reward, or the state (privileged)."""
+    return "privileged" if POLICIES.get(config.get("policy")) == "state" else "reward"
+
+
 #: Observations by SB3 policy.
 POLICIES = {"CnnPolicy": "dsa", "MlpPolicy": "state"}
 
@@ -72,14 +82,33 @@ class PPOAgent(Agent):
 
     @property
     def supervision(self) -> str:
-        return "privileged" if self.obs_mode == "state" else "reward"
+        return supervision(self.cfg.to_dict())
 
-    def _build(self, env) -> None:
+    def _build(self, env=None) -> None:
+        """SB3's PPO from this agent's config, on ``env`` or (to load into) on the spaces of
+        this agent's observations, as SB3 would wrap them."""
         from stable_baselines3 import PPO
 
         p = {k: v for k, v in self.cfg.to_dict().items() if k not in ("policy", "n_envs")}
         self.model = PPO(self.cfg.policy, env, seed=self.seed, device=self.device, verbose=0,
-                         **p)
+                         _init_setup_model=env is not None, **p)
+        if env is None:
+            self.model.observation_space, self.model.action_space = self._spaces()
+            self.model.n_envs = self.cfg.n_envs
+            self.model._setup_model()
+
+    def _spaces(self):
+        from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
+        from stable_baselines3.common.vec_env import VecTransposeImage
+
+        from ..tasks.wrappers import make_env
+
+        env = make_env("NeedlePick-Standard-v0", self.obs_mode, self.h_clutch)
+        space, actions = env.observation_space, env.action_space
+        env.close()
+        if is_image_space(space) and not is_image_space_channels_first(space):
+            space = VecTransposeImage.transpose_space(space)
+        return space, actions
 
     def act(self, obs) -> int:
         action, _ = self.model.predict(obs, deterministic=True)
@@ -134,25 +163,89 @@ class PPOAgent(Agent):
         venv.close()
 
     def save(self, directory: Path) -> None:
+        """``agent.json`` and ``ppo.pt``: the policy's and optimiser's state, SB3's counters and
+        the random state (numpy's as plain numbers), all loadable as data."""
         import torch
 
         super().save(directory)
-        if self.model is not None:
-            self.model.save(Path(directory) / "ppo.zip")
-            with atomic_path(Path(directory) / "rng.pt") as tmp:  # SB3 saves no random state
-                torch.save({"torch": torch.get_rng_state(), "numpy": np.random.get_state()}, tmp)
+        if self.model is None:
+            return
+        policy = self.model.policy
+        numpy_rng = np.random.get_state(legacy=False)
+        numpy_rng["state"]["key"] = torch.from_numpy(numpy_rng["state"]["key"].astype(np.int64))
+        state = {"policy": policy.state_dict(), "optimizer": policy.optimizer.state_dict(),
+                 "num_timesteps": int(self.model.num_timesteps),
+                 "n_updates": int(self.model._n_updates),
+                 "torch_rng": torch.get_rng_state(), "numpy_rng": numpy_rng}
+        with atomic_path(Path(directory) / CHECKPOINT) as tmp:
+            torch.save(state, tmp)
 
     def load(self, directory: Path) -> None:
+        """Rebuild the model from this agent's config and load ``ppo.pt`` as data (a checkpoint
+        from before it, SB3's ``ppo.zip``, is read as data too: :func:`legacy_state`)."""
         import torch
-        from stable_baselines3 import PPO
 
+        directory = Path(directory)
         check_checkpoint(directory, self.name)
-        path, rng = Path(directory) / "ppo.zip", Path(directory) / "rng.pt"
+        path = directory / CHECKPOINT
+        if not path.is_file() and (directory / LEGACY).is_file():
+            state, path = legacy_state(directory), directory / LEGACY
+        else:
+            state = load_torch(path, "cpu")
+        self._build()
         try:
-            self.model = PPO.load(path, device=self.device)
-            state = torch.load(rng, weights_only=False) if rng.is_file() else None
-        except Exception as exc:  # missing, truncated or foreign file: one clear line
+            policy = self.model.policy
+            policy.load_state_dict(state["policy"])
+            policy.optimizer.load_state_dict(state["optimizer"])
+            self.model.num_timesteps = int(state["num_timesteps"])
+            self.model._n_updates = int(state["n_updates"])
+            if state.get("torch_rng") is not None:
+                torch.set_rng_state(state["torch_rng"])
+            if state.get("numpy_rng") is not None:
+                numpy_rng = state["numpy_rng"]
+                key = np.asarray(numpy_rng["state"]["key"], dtype=np.int64).astype(np.uint32)
+                np.random.set_state({**numpy_rng, "state": {**numpy_rng["state"], "key": key}})
+        except Exception as exc:  # a file of other shapes or keys: one clear line
             raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
-        if state is not None:
-            torch.set_rng_state(state["torch"])
-            np.random.set_state(state["numpy"])
+
+
+def legacy_state(directory: Path) -> dict:
+    """The state of a checkpoint saved by SB3's ``PPO.save`` (``ppo.zip``, ``rng.pt``), read as
+    data: the policy and optimiser from the zip's ``.pth`` members (weights only), the counters
+    from its ``data`` JSON as plain numbers (no serialised entry is ever decoded), the random
+    state from ``rng.pt`` (weights only, numpy arrays allowed)."""
+    import zipfile
+
+    path = directory / LEGACY
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            if not {"data", "policy.pth", "policy.optimizer.pth"} <= names:
+                raise ValueError("it lacks data, policy.pth or policy.optimizer.pth")
+            with archive.open("data") as f:
+                raw = f.read(MAX_JSON_BYTES + 1)
+            state = {key: load_torch(archive.open(f"{key}.pth"), "cpu", name=f"{path}:{key}.pth")
+                     for key in ("policy", "policy.optimizer")}
+    except (OSError, zipfile.BadZipFile, ValueError) as exc:
+        raise ValueError(f"cannot load {str(path)!r}: {exc}") from None
+    if len(raw) > MAX_JSON_BYTES:
+        raise ValueError(f"cannot load {str(path)!r}: its data is larger than {MAX_JSON_BYTES} bytes")
+    try:
+        data = loads(raw.decode("utf-8"), allow_nan=False)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"cannot load {str(path)!r}: its data is {exc}") from None
+    counters = {k: data.get(k) if isinstance(data, dict) else None
+                for k in ("num_timesteps", "_n_updates")}
+    if not all(type(v) is int for v in counters.values()):
+        raise ValueError(f"cannot load {str(path)!r}: its data lacks plain num_timesteps and "
+                         "_n_updates")
+    rng = directory / "rng.pt"
+    saved = load_torch(rng, "cpu", numpy_arrays=True) if rng.is_file() else {}
+    numpy_rng = None
+    if saved.get("numpy") is not None:  # np.random.get_state()'s tuple
+        name, key, pos, has_gauss, gauss = saved["numpy"]
+        numpy_rng = {"bit_generator": name, "state": {"key": key, "pos": pos},
+                     "has_gauss": has_gauss, "gauss": gauss}
+    return {"policy": state["policy"], "optimizer": state["policy.optimizer"],
+            "num_timesteps": counters["num_timesteps"], "n_updates": counters["_n_updates"],
+            "torch_rng": saved.get("torch"), "numpy_rng": numpy_rng}

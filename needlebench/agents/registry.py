@@ -11,13 +11,15 @@ imported until an agent is built.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
+from . import outside
 from .base import Agent, same_config
 from .random import RandomAgent
-from .run_config import RunConfig, read_run_record
+from .run_config import RunConfig, as_dict, read_run_record
 from .scripted import ScriptedAgent
 
 #: Config fields that ``--set`` cannot change: what names the preset or the variant.
@@ -27,25 +29,40 @@ FIXED = frozenset({"preset", "policy"})
 @dataclass(frozen=True)
 class AgentSpec:
     """How to build an agent: ``build(run)``; its presets (``configs(preset)`` is the variant's
-    typed config on that preset) and its default preset; ``configs`` None: no hyperparameters."""
+    typed config on that preset) and its default preset; ``configs`` None: no hyperparameters.
+    ``supervision(config)`` is what it learns from with that config (a config of a results
+    file); ``origin`` says where an outside agent comes from (None: needlebench's own)."""
 
     build: Callable[[RunConfig], Agent]
     configs: Callable[[str], Any] | None = None
     presets: tuple[str, ...] = ()
     default: Callable[[], str] | None = None
     family: str = "baseline"
+    supervision: Callable[[Mapping[str, Any]], str] = lambda config: "none"
+    name: str = ""
+    origin: Mapping[str, Any] | None = None
 
     def fields(self, preset: str) -> dict[str, Any]:
         """The settable hyperparameters on ``preset`` and their values (``--set key=value``)."""
         if self.configs is None:
             return {}
-        return {k: v for k, v in self.configs(preset).to_dict().items() if k not in FIXED}
+        return {k: v for k, v in as_dict(self.configs(preset)).items() if k not in FIXED}
+
+    @property
+    def source(self) -> str:
+        """Where it comes from, as ``needlebench list`` shows it."""
+        if self.origin is None:
+            return "needlebench"
+        dist = self.origin.get("distribution")
+        version = self.origin.get("version")
+        return f"{dist} {version}" if dist else f"{self.origin['entry']} (no distribution)"
 
 
 # ---- the agents ---------------------------------------------------------------------------
 
 def _plain(cls) -> AgentSpec:
-    return AgentSpec(lambda run: cls(seed=run.seed))
+    return AgentSpec(lambda run: cls(seed=run.seed), supervision=lambda config: cls.supervision,
+                     name=cls.name)
 
 
 def _dreamer_default() -> str:
@@ -70,7 +87,7 @@ DREAMER_VARIANTS: dict[str, dict] = {
 
 
 def _dreamer(name: str) -> AgentSpec:
-    from .dreamer.config import PRESETS
+    from .dreamer.config import PRESETS, supervision
 
     def configs(preset: str):
         return PRESETS[preset].replace(**DREAMER_VARIANTS[name])
@@ -80,11 +97,12 @@ def _dreamer(name: str) -> AgentSpec:
 
         return Dreamer(run.config, name=name, seed=run.seed, device=run.device)
 
-    return AgentSpec(build, configs, tuple(PRESETS), _dreamer_default, "DreamerV2 family")
+    return AgentSpec(build, configs, tuple(PRESETS), _dreamer_default, "DreamerV2 family",
+                     lambda config: supervision({**DREAMER_VARIANTS[name], **config}), name)
 
 
 def _ppo(name: str) -> AgentSpec:
-    from .ppo import PRESETS, VARIANTS
+    from .ppo import PRESETS, VARIANTS, supervision
 
     def build(run: RunConfig) -> Agent:
         from .ppo import PPOAgent
@@ -93,11 +111,12 @@ def _ppo(name: str) -> AgentSpec:
                         device=run.device)
 
     return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
-                     lambda: "default")
+                     lambda: "default", supervision=lambda config: supervision(
+                         {**VARIANTS[name], **config}), name=name)
 
 
 def _cloner(name: str) -> AgentSpec:
-    from .cloning.config import PRESETS, VARIANTS
+    from .cloning.config import PRESETS, VARIANTS, supervision
 
     def build(run: RunConfig) -> Agent:
         from .cloning.agent import Cloner
@@ -105,10 +124,11 @@ def _cloner(name: str) -> AgentSpec:
         return Cloner(run.config, name=name, seed=run.seed, device=run.device)
 
     return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
-                     lambda: "cpu", "cloning")
+                     lambda: "cpu", "cloning",
+                     lambda config: supervision({**VARIANTS[name], **config}), name)
 
 
-#: Every agent, by name.
+#: Every built-in agent, by name (outside ones: :func:`lookup`).
 AGENTS: dict[str, AgentSpec] = {
     "random": _plain(RandomAgent),
     "scripted": _plain(ScriptedAgent),
@@ -120,13 +140,93 @@ AGENTS: dict[str, AgentSpec] = {
 }
 
 
+def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None = None) -> AgentSpec:
+    """The spec of an outside agent class (checked), named ``given`` by the user."""
+    outside.check_class(cls, given)
+    name = outside.display_name(cls, given)
+    if name in AGENTS:
+        raise ValueError(f"agent {given!r}: its name {name!r} is a built-in agent's; a plugin "
+                         "may not shadow one")
+    entry = given if outside.is_entry(given) else f"{cls.__module__}:{cls.__qualname__}"
+    config_class = getattr(cls, "Config", None)
+
+    def build(run: RunConfig) -> Agent:
+        try:
+            agent = (cls(seed=run.seed, config=run.config) if config_class is not None
+                     else cls(seed=run.seed))
+        except Exception as exc:
+            raise ValueError(f"agent {name!r}: {cls.__name__}(seed=..."
+                             f"{', config=...' if config_class else ''}) raised "
+                             f"{type(exc).__name__}: {exc}") from None
+        if getattr(agent, "name", "agent") == "agent":
+            agent.name = name  # base Agent.save and check_checkpoint write and read it
+        return agent
+
+    return AgentSpec(build, (lambda preset: config_class()) if config_class else None,
+                     ("default",) if config_class else (), lambda: "default", "outside",
+                     lambda config: cls.supervision, name,
+                     {**outside.origin(cls, entry, dist), "lookup": given})
+
+
+def lookup(name: str) -> AgentSpec:
+    """The spec of agent ``name``: a built-in name, ``package.module:ClassName`` (imported
+    now) or an entry point of the group ``needlebench.agents`` (loaded now)."""
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"bad agent name {name!r}")
+    if name in AGENTS:
+        spec = AGENTS[name]
+        return spec if spec.name == name else dataclasses.replace(spec, name=name)
+    if outside.is_entry(name):
+        return _outside(outside.import_class(name), name)
+    point = outside.find_entry_point(name)
+    if point is None:
+        raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(sorted(AGENTS))}, "
+                         "an installed plugin's name, or package.module:ClassName")
+    try:
+        cls = point.load()
+    except Exception as exc:
+        raise ValueError(f"agent {name!r}: its entry point {point.value!r} failed to load: "
+                         f"{type(exc).__name__}: {exc}") from None
+    dist = getattr(point, "dist", None)
+    return _outside(cls, name, (dist.name, dist.version) if dist is not None else None)
+
+
+def plugins() -> list[tuple[str, str, str]]:
+    """(name, value, distribution) of every installed entry point, none imported."""
+    out = []
+    for point in outside.entry_points():
+        dist = getattr(point, "dist", None)
+        out.append((point.name, point.value,
+                    f"{dist.name} {dist.version}" if dist is not None else "?"))
+    return sorted(out)
+
+
+def origin_of(run: RunConfig, agent: Agent, commit: str | None = None) -> dict:
+    """Where ``run``'s agent comes from (a results file's ``agent.origin``): an outside
+    agent's entry, distribution, version and source digest; needlebench's own, with its
+    ``commit``."""
+    spec = spec_of(run)
+    if spec.origin is not None:
+        return {k: v for k, v in spec.origin.items() if k != "lookup"}
+    from .. import __version__
+
+    cls = type(agent)
+    return {**outside.origin(cls, f"{cls.__module__}:{cls.__qualname__}",
+                             ("needlebench", __version__)), "commit": commit}
+
+
+def builtin_supervision(name: str, config: Mapping[str, Any]) -> str | None:
+    """What built-in agent ``name`` learns from with ``config``; None for any other name
+    (an outside agent's label is taken as declared; its code is never imported for it)."""
+    spec = AGENTS.get(name)
+    return None if spec is None else spec.supervision(config)
+
+
 # ---- resolving a run ----------------------------------------------------------------------
 
 def check_agent(name: str, preset: str | None = None) -> AgentSpec:
-    """The spec of agent ``name``; an unknown name, or a preset it does not have, is refused."""
-    if name not in AGENTS:
-        raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(sorted(AGENTS))}")
-    spec = AGENTS[name]
+    """The spec of agent ``name`` (:func:`lookup`); a preset it does not have is refused."""
+    spec = lookup(name)
     if preset is not None and preset not in spec.presets:
         if not spec.presets:
             raise ValueError(f"agent {name!r} has no presets, got preset {preset!r}")
@@ -142,21 +242,31 @@ def resolve(agent: str, preset: str | None = None, overrides: Mapping[str, Any] 
     (values as given or as command-line text) typed against that preset's variant. ``run``:
     seed, task, protocol, device, threads. Unknown names, presets and keys are refused."""
     spec = check_agent(agent, preset)
+    entry = None if spec.origin is None else spec.origin["lookup"]
     if spec.configs is None:
         if overrides:
             raise ValueError(f"agent {agent!r} has no hyperparameters to set, got "
                              f"{', '.join(overrides)}")
-        return RunConfig(agent, **run)  # preset "default": the label of agents without presets
+        return RunConfig(spec.name, entry=entry, **run)  # preset "default": no presets
     if preset is None:
         preset = protocol_preset if protocol_preset in spec.presets else spec.default()
     config = spec.configs(preset)
-    changes = typed_overrides(agent, spec.fields(preset), overrides)
-    return RunConfig(agent, config.replace(**changes), preset, changes, **run)
+    changes = typed_overrides(spec.name, spec.fields(preset), overrides)
+    try:
+        config = dataclasses.replace(config, **changes)
+    except (TypeError, ValueError) as exc:  # the config's own checks of the new values
+        raise ValueError(f"{spec.name}: {exc}") from None
+    return RunConfig(spec.name, config, preset, changes, entry=entry, **run)
+
+
+def spec_of(run: RunConfig) -> AgentSpec:
+    """The spec ``run`` was resolved from (its entry for an outside agent)."""
+    return lookup(run.entry or run.agent)
 
 
 def build(run: RunConfig) -> Agent:
     """The agent of ``run``, untrained."""
-    return check_agent(run.agent).build(run)
+    return spec_of(run).build(run)
 
 
 def make_agent(name: str, seed: int = 0, preset: str | None = None, device: str | None = None,
@@ -166,26 +276,35 @@ def make_agent(name: str, seed: int = 0, preset: str | None = None, device: str 
 
 
 def from_checkpoint(directory: str | os.PathLike, device: str | None = None,
-                    kind: type[Agent] = Agent) -> Agent:
+                    kind: type[Agent] = Agent, trust_code: bool = False) -> Agent:
     """The agent a checkpoint holds, rebuilt from its run record alone and loaded."""
-    return restore(directory, device, kind)[1]
+    return restore(directory, device, kind, trust_code)[1]
 
 
 def restore(directory: str | os.PathLike, device: str | None = None,
-            kind: type[Agent] = Agent) -> tuple[RunConfig, Agent]:
-    """A checkpoint's run, resolved again from its run record, and its agent loaded."""
+            kind: type[Agent] = Agent, trust_code: bool = False) -> tuple[RunConfig, Agent]:
+    """A checkpoint's run, resolved again from its run record, and its agent loaded.
+
+    A record naming an outside agent is refused unless ``trust_code``: rebuilding it imports
+    and runs that code."""
     record = read_run_record(directory)
-    name = record["agent"]
-    if name not in AGENTS:
+    name, entry = record["agent"], record.get("entry")
+    if entry is None and name not in AGENTS:
         raise ValueError(f"checkpoint {str(directory)!r} holds unknown agent {name!r}")
-    run = resolve(name, record["preset"] if AGENTS[name].presets else None,
+    if entry is not None and not trust_code:
+        raise ValueError(f"checkpoint {str(directory)!r} holds outside agent {entry!r}: "
+                         "rebuilding it imports and runs that code; name it with --agent, or "
+                         "pass --trust-code if you trust it")
+    spec = check_agent(entry or name)
+    run = resolve(entry or name, record["preset"] if spec.presets else None,
                   record.get("overrides") or None, seed=record["seed"], task=record["task"],
                   protocol=record["protocol"], device=device)
     agent = build(run)
     if not isinstance(agent, kind):
         raise ValueError(f"checkpoint {str(directory)!r} holds a {type(agent).__name__}, "
                          f"not a {kind.__name__}")
-    if not same_config(agent.config(), record["config"], agent.compatible_fields()):
+    if not same_config(agent.config() or run.config_dict(), record["config"],
+                       agent.compatible_fields()):
         raise ValueError(f"checkpoint {str(directory)!r}: its run record's config does not "
                          f"match agent {name!r} with preset {record['preset']!r} and "
                          f"overrides {record.get('overrides') or {}}")

@@ -20,6 +20,7 @@ from ..atomic import atomic_path
 from ..tasks import dsa
 from ..tasks.actions import IDLE
 from ..tasks.fsm import FSMState
+from ..untrusted import load_npz
 
 KEYS = ("image", "scalars", "action", "good", "reward", "is_first", "is_last", "is_terminal")
 N_SCALARS = 1 + len(FSMState)  # jaw closed, one-hot FSM state
@@ -63,8 +64,7 @@ class Replay:
         if self.directory is not None:
             self.directory.mkdir(parents=True, exist_ok=True)
             for path in sorted(self.directory.glob("ep-*.npz")):
-                with np.load(path) as data:
-                    self._append({k: data[k] for k in KEYS if k in data}, save=False)
+                self._append(load_npz(path, KEYS), save=False)  # arrays only, never pickles
 
     def truncate(self, n: int) -> None:
         """Keep the first ``n`` episodes only, on disk too (a resumed run drops what it

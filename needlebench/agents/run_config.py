@@ -7,6 +7,7 @@ and hashes the run from it and writes it as ``run.json`` at every mark, from whi
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -15,8 +16,21 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..atomic import write_atomic
+from ..untrusted import read_json
 
 RUN_RECORD = "run.json"
+
+
+def as_dict(config: Any) -> dict:
+    """An agent config as a plain dict: ours have ``to_dict``, an outside agent's ``Config``
+    is a dataclass; None (no hyperparameters) is ``{}``."""
+    if config is None:
+        return {}
+    if isinstance(config, Mapping):
+        return dict(config)
+    if hasattr(config, "to_dict"):
+        return config.to_dict()
+    return dataclasses.asdict(config)
 
 
 @dataclass(frozen=True)
@@ -36,9 +50,19 @@ class RunConfig:
     protocol: str | None = None
     device: str | None = None
     threads: int | None = None
+    entry: str | None = None  # an outside agent's name as looked up (module:Class, a plugin's)
 
     def config_dict(self) -> dict:
-        return {} if self.config is None else self.config.to_dict()
+        return as_dict(self.config)
+
+    def to_record(self, **extra: Any) -> dict:
+        """The run's record (``run.json``): what rebuilds its agent, plus ``extra``."""
+        record = {"agent": self.agent, "preset": self.preset, "seed": self.seed,
+                  "config": self.config_dict(), "overrides": dict(self.overrides),
+                  "task": self.task, "protocol": self.protocol}
+        if self.entry is not None:
+            record["entry"] = self.entry
+        return {**record, **extra}
 
     @property
     def config_hash(self) -> str:
@@ -48,10 +72,8 @@ class RunConfig:
 
 def write_run_record(directory: str | os.PathLike, run: RunConfig, **extra: Any) -> Path:
     """Write ``run.json``: ``run``'s identity plus ``extra`` (step, commit)."""
-    record = {"agent": run.agent, "preset": run.preset, "seed": run.seed,
-              "config": run.config_dict(), "overrides": dict(run.overrides), "task": run.task,
-              "protocol": run.protocol, **extra}
-    return write_atomic(Path(directory) / RUN_RECORD, json.dumps(record, indent=1) + "\n")
+    return write_atomic(Path(directory) / RUN_RECORD,
+                        json.dumps(run.to_record(**extra), indent=1) + "\n")
 
 
 def read_run_record(directory: str | os.PathLike) -> dict:
@@ -60,19 +82,16 @@ def read_run_record(directory: str | os.PathLike) -> dict:
     if not path.is_file():
         raise ValueError(f"{str(directory)!r} has no {RUN_RECORD}: not a needlebench checkpoint, "
                          "or one written before run records (retrain it)")
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read {str(path)!r}: {exc}") from None
+    record = read_json(path)
     if not isinstance(record, dict):
         raise ValueError(f"{str(path)!r} is not a run record (a JSON object)")
     missing = {"agent", "preset", "seed", "config", "task", "protocol", "step"} - set(record)
     if missing:
         raise ValueError(f"{str(path)!r} lacks {', '.join(sorted(missing))}")
     kinds = {"agent": str, "preset": str, "task": str, "protocol": str, "seed": int, "step": int,
-             "config": dict, "overrides": dict}
+             "config": dict, "overrides": dict, "entry": str}
     for key, kind in kinds.items():
-        value = record.get(key, {} if key == "overrides" else None)
+        value = record.get(key, {"overrides": {}, "entry": ""}.get(key))
         if not isinstance(value, kind) or isinstance(value, bool):
             raise ValueError(f"{str(path)!r}: {key} must be a {kind.__name__}, got {value!r}")
     if record["seed"] < 0 or record["step"] < 0:

@@ -176,6 +176,7 @@ class ScriptedAgent(Agent):
     """Demonstrator bound to one environment (it reads the privileged state, not ``obs``)."""
 
     name = "scripted"
+    supervision = "privileged"
     obs_mode = "state"
 
     def __init__(self, env=None, seed: int = 0) -> None:

@@ -67,7 +67,8 @@ def _verify(args: argparse.Namespace) -> int:
 
         torch.set_num_threads(args.threads)
     try:
-        done = verify(args.file, args.checkpoint, args.episodes, args.dir, device=args.device)
+        done = verify(args.file, args.checkpoint, args.episodes, args.dir, device=args.device,
+                      trust_code=args.trust_code)
     except Mismatch as exc:
         print(f"{args.file}: not verified: {exc}", file=sys.stderr)
         return 1
@@ -107,4 +108,8 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--dir", default="leaderboard", help="leaderboard folder")
     r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     r.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    r.add_argument("--trust-code", action="store_true",
+                   help="rebuild an outside agent (a plugin's row): this imports and runs its "
+                        "code, only at the source digest its file records; without it such a "
+                        "row is refused")
     r.set_defaults(func=_verify)

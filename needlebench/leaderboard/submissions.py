@@ -45,17 +45,19 @@ class RowKey(NamedTuple):
     preset: str
     overrides: str  # overrides_text
     supervision: str  # protocols.supervision: recorded, else by the agent's name and config
+    origin: str = ""  # an outside agent's distribution and version (origin_text); ours: ""
 
     @property
     def variant(self) -> str:
         """The preset and overrides as the row's label shows them: ``small; batch=16``."""
         return f"{self.preset}; {self.overrides}" if self.overrides else self.preset
 
-    def order(self) -> tuple[int, str, str, str, str, str]:
+    def order(self) -> tuple[int, str, str, str, str, str, str]:
         """Supervision in :data:`~needlebench.protocols.supervision.LABELS` order (unknown
         last), then protocol, task, agent, preset and overrides."""
         rank = LABELS.index(self.supervision) if self.supervision in LABELS else len(LABELS)
-        return (rank, self.protocol, self.task, self.agent, self.preset, self.overrides)
+        return (rank, self.protocol, self.task, self.agent, self.preset, self.overrides,
+                self.origin)
 
 
 @dataclass(frozen=True)
@@ -73,17 +75,28 @@ class Record:
         """The key of this run's table row."""
         d = self.data
         return RowKey(d["protocol"], d["task"]["id"], d["agent"]["name"], d["agent"]["preset"],
-                      overrides_text(d), supervision(d["agent"]))
+                      overrides_text(d), supervision(d["agent"]), origin_text(d))
 
     @property
     def seed(self) -> int:
         return self.data["seeds"]["train"]
 
 
-def run_id(data: dict) -> tuple[str, str, str, str, str, int]:
-    """What identifies a run: protocol, task, agent, preset, overrides and training seed."""
+def origin_text(data: dict) -> str:
+    """Where an outside agent comes from, as its row shows it: its distribution and version,
+    else its entry; "" for needlebench's own (and files from before origins were recorded)."""
+    origin = data["agent"].get("origin")
+    if not origin or origin.get("distribution") == "needlebench":
+        return ""
+    dist = origin.get("distribution")
+    return f"{dist} {origin.get('version') or ''}".strip() if dist else origin["entry"]
+
+
+def run_id(data: dict) -> tuple[str, str, str, str, str, int, str]:
+    """What identifies a run: protocol, task, agent, preset, overrides, training seed and
+    (outside agents) origin."""
     return (data["protocol"], data["task"]["id"], data["agent"]["name"], data["agent"]["preset"],
-            overrides_text(data), data["seeds"]["train"])
+            overrides_text(data), data["seeds"]["train"], origin_text(data))
 
 
 def _slug(text: str) -> str:

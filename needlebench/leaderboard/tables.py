@@ -54,6 +54,11 @@ def _supervision_cell(label: str) -> Cell:
 
 
 def _name_cells(key: RowKey) -> list[Cell]:
+    """An outside agent's row names its distribution; its supervision is as it declares."""
+    if key.origin:
+        label = _supervision_cell(key.supervision)
+        return [Cell(f"{label.text} (declared)", label.sort), Cell(f"{key.agent} ({key.origin})"),
+                Cell(key.variant)]
     return [_supervision_cell(key.supervision), Cell(key.agent), Cell(key.variant)]
 
 

@@ -43,6 +43,11 @@ def record_problem(record: Any, name: str, sha256: str, data: dict) -> str | Non
         return "made for another file: its submission name or results_sha256 is not this one's"
     if record.get("checkpoint") != data.get("checkpoint"):
         return "its checkpoint digest is not the submission's"
+    origin = data["agent"].get("origin") or {}
+    if origin and origin.get("distribution") != "needlebench" and (
+            not isinstance(record.get("code"), dict)
+            or record["code"].get("source_sha256") != origin.get("source_sha256")):
+        return "does not name the agent's code at the source digest the submission records"
     episodes = record.get("episodes")
     if not isinstance(episodes, list) or not episodes:
         return "lists no episodes"

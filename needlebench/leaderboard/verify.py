@@ -78,17 +78,57 @@ def _outcome(e: dict) -> str:
     return f"success={e['success']}, return={e['return']}, length={e['length']}"
 
 
+def outside_origin(data: dict) -> dict | None:
+    """The ``agent.origin`` of a file whose agent is outside code (None: needlebench's own)."""
+    origin = data["agent"].get("origin")
+    return origin if origin and origin.get("distribution") != "needlebench" else None
+
+
+def _rebuild(data: dict, checkpoint: Path, device: str | None, trust_code: bool):
+    """(the agent to replay, its checkpoint's step, the code replayed or None)."""
+    from ..agents.registry import from_checkpoint, resolve, spec_of
+    from ..agents.run_config import RUN_RECORD, read_run_record
+    from ..protocols.guard import checked_load
+
+    origin = outside_origin(data)
+    if origin is None:
+        return from_checkpoint(checkpoint, device=device), read_run_record(checkpoint)["step"], None
+    if not trust_code:
+        raise ValueError(f"agent {data['agent']['name']!r} is outside code ({origin['entry']}, "
+                         f"{origin['distribution'] or 'no distribution'} "
+                         f"{origin['version'] or ''}): replaying it imports and runs that code; "
+                         "pass --trust-code if you trust it")
+    a = data["agent"]
+    run = resolve(origin["entry"], a["preset"] if a["preset"] != "default" else None,
+                  a.get("overrides") or None, seed=data["seeds"]["train"], task=data["task"]["id"],
+                  protocol="external", device=device)
+    spec = spec_of(run)
+    now = spec.origin["source_sha256"]
+    if now != origin["source_sha256"]:
+        raise ValueError(f"agent {a['name']!r}: the code at {origin['entry']} has source digest "
+                         f"{str(now)[:16]}…, the file names {str(origin['source_sha256'])[:16]}…: "
+                         "not the code that made it (install that version)")
+    if (checkpoint / RUN_RECORD).is_file():
+        step = read_run_record(checkpoint)["step"]
+        agent = from_checkpoint(checkpoint, device=device, trust_code=True)
+    else:
+        step = max(ev["step"] for ev in data["evaluations"])
+        agent = checked_load(spec.build(run), checkpoint)
+    return agent, step, {"entry": origin["entry"], "source_sha256": now}
+
+
 def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int = 10,
-           dir: str | os.PathLike = "leaderboard", device: str | None = None) -> Verified:
+           dir: str | os.PathLike = "leaderboard", device: str | None = None,
+           trust_code: bool = False) -> Verified:
     """Replay ``episodes`` of ``file``'s episodes from ``checkpoint`` (see the module).
 
+    An outside agent is rebuilt only with ``trust_code`` (that runs its code) and only from
+    the code at the source digest its file records.
     :class:`Mismatch` for a checkpoint that is not the file's or an episode that replays
     otherwise; :class:`ValueError` for a file or checkpoint that cannot be read.
     """
     import torch
 
-    from ..agents.registry import from_checkpoint
-    from ..agents.run_config import read_run_record
     from ..protocols.runner import check_device, env_factory, evaluate
 
     file, checkpoint = Path(file), Path(checkpoint)
@@ -104,11 +144,10 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
                        f"({digest['files']} files); {file.name} names "
                        f"{data['checkpoint']['sha256'][:16]}… ({data['checkpoint']['files']} "
                        "files): not the checkpoint it evaluated")
-    step = read_run_record(checkpoint)["step"]
+    agent, step, code = _rebuild(data, checkpoint, device, trust_code)
     picked = draw(data, sha, step, episodes)
     if not picked:
         raise Mismatch(f"{file.name} has no evaluation at step {step}, its checkpoint's")
-    agent = from_checkpoint(checkpoint, device=device)
     replayed = []
     for task in dict.fromkeys(e["task"] for e in picked):
         want = [e for e in picked if e["task"] == task]
@@ -128,7 +167,7 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     record = {"schema_version": RECORD_SCHEMA, "submission": name, "results_sha256": sha,
               "checkpoint": data.get("checkpoint"), "replayed_from": digest, "step": step,
               "replayed": len(replayed), "matched": len(replayed),
-              "return_tolerance": RETURN_TOLERANCE,
+              "return_tolerance": RETURN_TOLERANCE, **({"code": code} if code else {}),
               "episodes": [{k: e[k] for k in ("task", "seed", "success", "return", "length")}
                            for e in replayed],
               "device": str(getattr(agent, "device", "cpu")),

@@ -19,6 +19,7 @@ from typing import Any
 
 from ..atomic import write_json as write_json  # results.write_json: runs and tests call it here
 from ..tasks.fsm import HORIZON
+from ..untrusted import loads as loads  # results.loads: the leaderboard parses with it
 from .environment import environment
 from .plausible import episode_problem
 from .specs import PROTOCOLS
@@ -222,34 +223,6 @@ def _implausible(i: int, ev: dict, tasks: dict[str, dict]) -> list[str]:
     more = f" (and {len(bad) - 1} more episodes of this evaluation)" if len(bad) > 1 else ""
     return [f"evaluations[{i}] (step {ev['step']}, task {_key(ev['task'])}): episode seed "
             f"{bad[0][0]} is implausible: {bad[0][1]}{more}"]
-
-
-def loads(text: str, allow_nan: bool = True) -> Any:
-    """Parse results JSON; a :class:`ValueError` ``"not valid JSON: ..."`` for bad input.
-
-    Duplicate keys are refused, as is nesting too deep for the parser; ``NaN`` and
-    ``Infinity`` become floats (for :func:`problems` to name) or, with ``allow_nan=False``,
-    are refused.
-    """
-    def pairs(items: list[tuple[str, Any]]) -> dict:
-        out: dict = {}
-        for key, value in items:
-            if key in out:
-                raise ValueError(f"duplicate key {_key(key)}")
-            out[key] = value
-        return out
-
-    def constant(name: str) -> float:
-        if not allow_nan:
-            raise ValueError(f"{name} is not allowed (JSON has no NaN or Infinity)")
-        return float(name)
-
-    try:
-        return json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
-    except RecursionError:
-        raise ValueError("not valid JSON: nested too deeply") from None
-    except ValueError as exc:  # JSONDecodeError, a duplicate key, an over-long integer
-        raise ValueError(f"not valid JSON: {_cut(str(exc))}") from None
 
 
 def load(path: str | os.PathLike) -> Any:

@@ -12,6 +12,7 @@ from typing import Any, Iterator, Mapping
 from ..agents.base import Agent
 from ..agents.run_config import RunConfig, write_run_record
 from ..atomic import write_json
+from .guard import AgentError, check_saved
 
 
 def check_out_dir(out: str | os.PathLike) -> Path:
@@ -64,7 +65,14 @@ def save_checkpoint(run_dir: Path, agent: Agent, run: RunConfig, progress: Mappi
 
     final, tmp, old = (run_dir / n for n in ("checkpoint", ".checkpoint.tmp", ".checkpoint.old"))
     shutil.rmtree(tmp, ignore_errors=True)
-    agent.save(tmp)
+    try:
+        agent.save(tmp)
+    except (ValueError, KeyboardInterrupt):
+        raise
+    except Exception as exc:  # an outside agent's save: one line
+        raise AgentError(f"agent {agent.name!r}: save raised {type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:200]}") from None
+    check_saved(agent, tmp)
     write_run_record(tmp, run, **extra)
     write_json(tmp / PROGRESS, progress)
     if final.exists():

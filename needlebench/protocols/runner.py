@@ -12,7 +12,6 @@ run's is its final checkpoint's).
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import sys
@@ -23,13 +22,15 @@ from typing import Any, Callable, Mapping
 import gymnasium as gym
 
 from ..agents.base import Agent, same_config
-from ..agents.registry import build, resolve, restore
+from ..agents.registry import build, origin_of, resolve, restore, spec_of
 from ..agents.run_config import RunConfig, read_run_record
 from ..rollout import rollout
 from ..tasks.wrappers import make_env
+from ..untrusted import read_json
 from . import results
 from .digest import checkpoint_digest
 from .environment import environment
+from .guard import AgentError, StepCount, checked_act, checked_reset
 from .progress import Progress
 from .run_dir import PROGRESS, check_out_dir, locked, save_checkpoint, tensorboard
 from .specs import PROTOCOLS, Protocol, get_protocol
@@ -44,19 +45,28 @@ def env_factory(task: str, agent: Agent, **kwargs: Any) -> Callable[[], gym.Env]
 
 
 def evaluate(agent: Agent, env: gym.Env, seeds: list[int]) -> list[dict]:
-    """One episode per seed, actions from ``agent.act``; returns the per-episode records."""
+    """One episode per seed, actions from ``agent.act``; returns the per-episode records.
+    An agent that breaks the interface ends it (:class:`~.guard.AgentError`, naming the
+    episode)."""
     agent.bind(env)
-    episodes = []
+    act, episodes = checked_act(agent), []
     for seed in seeds:
-        agent.reset()
-        episodes.append(rollout(env, agent.act, seed)[0])
+        try:
+            checked_reset(agent)
+            episodes.append(rollout(env, act, seed)[0])
+        except AgentError as exc:
+            task = env.spec.id if env.spec is not None else "its task"
+            raise AgentError(f"{exc} (episode seed {seed} on {task})") from None
     return episodes
 
 
-def _agent_record(run: RunConfig, agent: Agent, trained_steps: int | None = None) -> dict:
+def _agent_record(run: RunConfig, agent: Agent, trained_steps: int | None = None,
+                  commit: str | None = None) -> dict:
+    """A results file's ``agent``: the run's identity, what it learns from, where its code is
+    from (``origin``; needlebench's own with ``commit``)."""
     record = {"name": run.agent, "preset": run.preset, "config_hash": run.config_hash,
               "config": run.config_dict(), "overrides": dict(run.overrides),
-              "supervision": agent.supervision}
+              "supervision": agent.supervision, "origin": origin_of(run, agent, commit)}
     if trained_steps is not None:
         record["trained_steps"] = trained_steps
     return record
@@ -177,7 +187,10 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         for key, value in (scalars or {}).items():
             writer.add_scalar(key, value, step)
 
+    count = StepCount(run.agent, start, spec.train_steps)
+
     def callback(step: int, scalars: Mapping[str, float] | None = None) -> bool:
+        step = count(step)
         bar.step(evaluations[-1]["success_rate"] if evaluations else None)
         write(step, scalars)
         if step in marks:
@@ -198,8 +211,8 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         return step in marks
 
     try:
-        agent.train(make_env, spec.train_steps, callback, run_dir, start_step=start,
-                    demo_steps=spec.demo_steps)
+        _call_train(run, agent, make_env, spec, callback, run_dir, start)
+        count.finished()
     except KeyboardInterrupt:
         bar.close()
         done = _saved(run_dir).get("step", 0)
@@ -209,10 +222,26 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         eval_env.close()
         writer.close()
         bar.close()
-    data = results.build(spec.id, task, _agent_record(run, agent), seed, seeds, evaluations,
-                         time.perf_counter() - t0, run_env,
+    commit = run_env.get("git", {}).get("commit")
+    data = results.build(spec.id, task, _agent_record(run, agent, commit=commit), seed, seeds,
+                         evaluations, time.perf_counter() - t0, run_env,
                          checkpoint_digest(final) if final.is_dir() else None)
     return _write_results(out / f"{run_dir.name}.json", data)
+
+
+def _call_train(run: RunConfig, agent: Agent, make_env, spec: Protocol, callback, run_dir: Path,
+                start: int) -> None:
+    """``agent.train``; an outside agent's failure is one line (ours keep their traceback)."""
+    try:
+        agent.train(make_env, spec.train_steps, callback, run_dir, start_step=start,
+                    demo_steps=spec.demo_steps)
+    except (ValueError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        if spec_of(run).origin is None:
+            raise
+        raise AgentError(f"agent {run.agent!r}: train raised {type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:200]}") from None
 
 
 def _saved(run_dir: Path) -> dict:
@@ -220,7 +249,7 @@ def _saved(run_dir: Path) -> dict:
     from before progress moved into it has its progress beside it."""
     for path in (run_dir / "checkpoint" / PROGRESS, run_dir / PROGRESS):
         if path.is_file():
-            return json.loads(path.read_text())
+            return read_json(path)
     return {}
 
 
@@ -242,12 +271,14 @@ def _write_results(path: Path, data: dict) -> Path:
 
 
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
-                        device: str | None = None, threads: int | None = None) -> Path:
+                        device: str | None = None, threads: int | None = None,
+                        trust_code: bool = False) -> Path:
     """Evaluate a trained checkpoint under an evaluation protocol (transfer, robustness).
 
     The agent, its config, training task, protocol and seed come from the checkpoint's
     ``run.json``; the training seed picks the evaluation episodes (the protocol's seeds for
-    it, as for every results file). The file is ``<training run>-<protocol>.json``.
+    it, as for every results file). The file is ``<training run>-<protocol>.json``. An outside
+    agent's record is rebuilt only with ``trust_code`` (it imports and runs its code).
     """
     spec = get_protocol(protocol)
     if spec.trains:
@@ -259,7 +290,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     digest = checkpoint_digest(checkpoint)  # of what is loaded next
     out = check_out_dir(out)
     _set_threads(threads)
-    run, agent = restore(checkpoint, device=device)
+    run, agent = restore(checkpoint, device=device, trust_code=trust_code)
     seed, train_task = run.seed, run.task
     seeds = spec.eval_seeds(seed)
     t0 = time.perf_counter()
@@ -268,7 +299,9 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
         env = env_factory(task, agent)()
         evaluations.append(results.evaluation(trained, task, evaluate(agent, env, seeds)))
         env.close()
-    data = results.build(spec.id, train_task, _agent_record(run, agent, trained), seed, seeds,
-                         evaluations, time.perf_counter() - t0, checkpoint=digest)
+    env = environment()
+    record = _agent_record(run, agent, trained, env["git"]["commit"])
+    data = results.build(spec.id, train_task, record, seed, seeds, evaluations,
+                         time.perf_counter() - t0, env, checkpoint=digest)
     name = run_dir_name(run, spec.id)
     return _write_results(out / f"{name}.json", data)

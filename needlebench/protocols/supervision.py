@@ -1,8 +1,9 @@
-"""What a results file's agent learned from: its recorded ``agent.supervision`` or the rule.
+"""What a results file's agent learned from: its recorded ``agent.supervision`` or the agent's.
 
-Files written before the field existed take the label from the agent's name and config by
-:func:`expected`, the same rule every agent's ``supervision`` property follows; a recorded
-label that contradicts the rule is a problem (:func:`problem`).
+Each built-in agent states its own rule (:func:`~needlebench.agents.registry.builtin_supervision`,
+from its config); files written before the field existed take the label from it, and a recorded
+label that contradicts it is a problem (:func:`problem`). An outside agent's label is taken as
+declared: its code is never imported to check it.
 """
 
 from __future__ import annotations
@@ -11,28 +12,16 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..agents.base import SUPERVISION
+from ..agents.registry import builtin_supervision
 
 LABELS: tuple[str, ...] = tuple(SUPERVISION)  # also the leaderboard's row order
 UNKNOWN = "unknown"  # an agent the rule does not know, in a file that records no label
 
 
 def expected(name: str, config: Mapping[str, Any]) -> str | None:
-    """The label the rule gives agent ``name`` with ``config``; None for an agent it does not
-    know (any label recorded for one is taken as it is)."""
-    if name == "random":
-        return "none"
-    if name == "scripted" or name == "ppo-state":
-        return "privileged"
-    if name == "ppo":
-        return "reward"
-    if name.startswith(("dreamerv2", "dreamerfd")):
-        # As Dreamer.supervision: demonstrations unless the config turns them off.
-        return "reward" if config.get("demos", True) is False else "reward+demos"
-    if name in ("bc", "dagger"):
-        if config.get("obs") == "state":
-            return "privileged"
-        return "expert" if config.get("dagger", name == "dagger") else "demos"
-    return None
+    """The label built-in agent ``name`` has with ``config``; None for any other agent (any
+    label recorded for one is taken as declared)."""
+    return builtin_supervision(name, config)
 
 
 def supervision(agent: Mapping[str, Any]) -> str:

@@ -14,6 +14,7 @@ from typing import TextIO
 
 from ..atomic import write_atomic
 from ..protocols.results import load, problems
+from ..untrusted import read_json
 from .grid import Grid, Job
 from .status import Status, View, trains
 from .worker import run_job
@@ -217,7 +218,7 @@ def _train_of(job: Job) -> Job:
 
 def _latest(progress: Path, default: float | None) -> float | None:
     try:
-        evals = json.loads(progress.read_text())["evaluations"]
+        evals = read_json(progress)["evaluations"]
         return evals[-1]["success_rate"] if evals else default
     except (OSError, ValueError, KeyError, IndexError, TypeError):
         return default

@@ -119,7 +119,7 @@ class Grid:
     def __post_init__(self) -> None:
         import gymnasium as gym
 
-        from ..agents.registry import AGENTS as specs
+        from ..agents.outside import is_entry
         from ..agents.registry import check_agent
         from ..protocols.specs import get_protocol
 
@@ -132,7 +132,10 @@ class Grid:
             if not isinstance(getattr(self, key), (str, type(None))):
                 raise ValueError(f"bad {key} {getattr(self, key)!r}: one name")
         for agent in self.agents:
-            check_agent(agent)
+            if is_entry(agent):
+                raise ValueError(f"sweep: name outside agent {agent!r} by its entry point "
+                                 "(package.module:ClassName is for run and eval)")
+        specs = {agent: check_agent(agent) for agent in self.agents}
         for task in self.tasks:
             if task not in gym.registry:
                 raise ValueError(f"unknown task {task!r} (see `needlebench list`)")

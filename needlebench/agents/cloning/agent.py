@@ -24,11 +24,12 @@ import torch.nn.functional as F
 from ...atomic import atomic_path
 from ...seeds import acting_stream, demo_seed, episode_key, training_seed
 from ...tasks.actions import IDLE
+from ...untrusted import load_torch
 from ..base import Agent, Callback, EnvFactory, check_checkpoint
 from ..collector import executed_action
 from ..replay import observation_arrays
 from ..scripted import ScriptedAgent
-from .config import CloningConfig
+from .config import CloningConfig, supervision
 from .data import Labelled, label_demonstrations, labelled_episode
 from .nets import N_PREV, PolicyNet, random_shift
 
@@ -56,9 +57,7 @@ class Cloner(Agent):
 
     @property
     def supervision(self) -> str:
-        if self.cfg.obs == "state":
-            return "privileged"
-        return "expert" if self.cfg.dagger else "demos"
+        return supervision(self.cfg.to_dict())
 
     def config(self) -> dict:
         return self.cfg.to_dict()
@@ -206,7 +205,8 @@ class Cloner(Agent):
         super().save(directory)
         directory = Path(directory)
         state = {"net": self.net.state_dict(), "opt": self.opt.state_dict(),
-                 "progress": dict(self.progress), "rng": self.rng.bit_generator.state}
+                 "progress": {k: int(v) for k, v in self.progress.items()},
+                 "rng": self.rng.bit_generator.state}
         with atomic_path(directory / "model.pt") as tmp:
             torch.save(state, tmp)
         self.data.save(directory / "labelled.npz")  # bc re-fits it, DAgger adds to it
@@ -215,15 +215,16 @@ class Cloner(Agent):
         directory = Path(directory)
         check_checkpoint(directory, self.name)
         path = directory / "model.pt"
+        # Tensors and plain data only (numpy numbers too: older checkpoints' progress has them).
+        state = load_torch(path, self.device, numpy_arrays=True)
         try:
-            state = torch.load(path, map_location=self.device, weights_only=False)
             self.net.load_state_dict(state["net"])
             self.opt.load_state_dict(state["opt"])
-            self.data = Labelled.load(directory / "labelled.npz")
-        except Exception as exc:  # missing, truncated or foreign file: one clear line
+            self.progress = {k: int(v) for k, v in dict(state["progress"]).items()}
+            self.rng.bit_generator.state = state["rng"]
+        except Exception as exc:  # a file of other shapes or keys: one clear line
             raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
-        self.progress = dict(state["progress"])
-        self.rng.bit_generator.state = state["rng"]
+        self.data = Labelled.load(directory / "labelled.npz")
 
 
 class Memory:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any, Mapping
 
 
 @dataclass(frozen=True)
@@ -89,3 +90,11 @@ PRESETS: dict[str, CloningConfig] = {
 
 #: Variants by agent name: overlays on a preset.
 VARIANTS: dict[str, dict] = {"bc": {}, "dagger": {"dagger": True}}
+
+
+def supervision(config: Mapping[str, Any]) -> str:
+    """What a cloner with ``config`` learns from (files written before the ``dagger`` field
+    lack it: their agent's name decides, through its variant's default)."""
+    if config.get("obs") == "state":
+        return "privileged"
+    return "expert" if config.get("dagger") else "demos"

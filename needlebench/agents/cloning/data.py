@@ -13,6 +13,7 @@ import numpy as np
 
 from ...atomic import atomic_path
 from ...tasks.actions import IDLE
+from ...untrusted import load_npz
 from ..collector import executed
 from ..replay import action_mask
 
@@ -66,11 +67,13 @@ class Labelled:
 
     @classmethod
     def load(cls, path: Path) -> "Labelled":
-        data = cls()
-        with np.load(path) as saved:
-            if "obs" in saved:
-                data._parts = {k: [saved[k]] for k in KEYS}
-                data._n = len(saved["label"])
+        data, saved = cls(), load_npz(path)  # arrays only, never pickles
+        if saved:
+            missing = [k for k in KEYS if k not in saved]
+            if missing:
+                raise ValueError(f"cannot load {str(path)!r}: it lacks {', '.join(missing)}")
+            data._parts = {k: [saved[k]] for k in KEYS}
+            data._n = len(saved["label"])
         return data
 
 

@@ -23,12 +23,13 @@ import torch.nn.functional as F
 from ...atomic import atomic_path
 from ...seeds import acting_stream, demo_seed, episode_key, training_seed
 from ...tasks.actions import N_ACTIONS
+from ...untrusted import load_torch
 from ..base import Agent, Callback, EnvFactory, check_checkpoint, same_config
 from ..collector import Collector, executed_action
 from ..demos import collect_demos
 from ..replay import Replay, observation_arrays
 from .behavior import ActorCritic
-from .config import COMPATIBLE_FIELDS, DreamerConfig
+from .config import COMPATIBLE_FIELDS, DreamerConfig, supervision
 from .nets import scale_image
 from .rssm import sample_index
 from .world_model import WorldModel
@@ -60,7 +61,7 @@ class Dreamer(Agent):
 
     @property
     def supervision(self) -> str:
-        return "reward+demos" if self.cfg.demos else "reward"
+        return supervision(self.cfg.to_dict())
 
     def compatible_fields(self) -> dict:
         return dict(COMPATIBLE_FIELDS)
@@ -286,13 +287,13 @@ class Dreamer(Agent):
         modules = {"wm": self.wm, "actor": ac.actor, "critic": ac.critic,
                    "slow_critic": ac.slow_critic, "opt_model": self.wm.opt,
                    "opt_actor": ac.opt_actor, "opt_critic": ac.opt_critic}
+        state = load_torch(path, self.device)  # tensors and plain data only
         try:
-            state = torch.load(path, map_location=self.device, weights_only=False)
             for key, module in modules.items():
                 module.load_state_dict(state[key])
-        except Exception as exc:  # missing, truncated or foreign file: one clear line
+            ac.updates, self.seed = int(state["updates"]), int(state["seed"])
+            self._resume_episodes = state.get("replay_episodes")
+            self.rng.bit_generator.state = state["rng"]
+            torch.set_rng_state(state["torch_rng"])
+        except Exception as exc:  # a file of other shapes or keys: one clear line
             raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
-        ac.updates, self.seed = state["updates"], state["seed"]
-        self._resume_episodes = state.get("replay_episodes")
-        self.rng.bit_generator.state = state["rng"]
-        torch.set_rng_state(state["torch_rng"])

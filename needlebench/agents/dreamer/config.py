@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any, Mapping
 
 UPDATES = ("authors", "fused")
 
@@ -148,3 +149,8 @@ def preset(name: str) -> DreamerConfig:
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     return PRESETS[name]
+
+
+def supervision(config: Mapping[str, Any]) -> str:
+    """What a Dreamer with ``config`` learns from: demonstrations unless it turns them off."""
+    return "reward" if config.get("demos", True) is False else "reward+demos"

@@ -1,0 +1,193 @@
+"""Policies trained anywhere, evaluated by the runner's rules into a results file.
+
+- :func:`evaluate_weights`: an agent class (built-in or outside) built with ``--set`` and its
+  ``load`` reading a directory that has no ``run.json`` (weights saved by someone's own loop);
+- :func:`evaluate_marks`: a training protocol's marks, evaluated afterwards from the weights
+  saved at each (``DIR/step-{step}``, e.g. by :mod:`needlebench.agents.marks`); the file says so
+  (``agent.evaluated: "after-training"``);
+- :func:`evaluate_policy` (``needlebench.evaluate``): any callable ``policy(obs) -> int`` (with
+  an optional ``policy.reset()``), on an evaluation protocol.
+
+Evaluation is the runner's as everywhere: the protocol's tasks and seeds for the training seed,
+only ``act``, every episode recorded.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from ..agents import outside
+from ..agents.base import SUPERVISION, Agent
+from ..agents.registry import resolve, spec_of
+from ..agents.run_config import RunConfig
+from ..tasks.registry import TASKS
+from . import results
+from .digest import checkpoint_digest
+from .environment import environment
+from .guard import checked_load
+from .run_dir import check_out_dir
+from .runner import _agent_record, _set_threads, _write_results, env_factory, evaluate, run_name
+from .specs import Protocol, get_protocol
+
+EXTERNAL = "external"  # the training protocol in the names of files of policies trained elsewhere
+
+
+def _check_task(task: str) -> None:
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
+
+
+def _check_seed(seed: Any) -> None:
+    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
+        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
+
+
+def _evaluations(agent: Agent, spec: Protocol, step: int, tasks: tuple[str, ...],
+                 seeds: list[int]) -> list[dict]:
+    out = []
+    for task in tasks:
+        env = env_factory(task, agent)()
+        try:
+            out.append(results.evaluation(step, task, evaluate(agent, env, seeds)))
+        finally:
+            env.close()
+    return out
+
+
+def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
+                     out: str | os.PathLike = "runs", *, preset: str | None = None,
+                     overrides: Mapping[str, Any] | None = None, seed: int = 0,
+                     task: str = "NeedlePick-Standard-v0", trained_steps: int = 0,
+                     device: str | None = None, threads: int | None = None) -> Path:
+    """Evaluate ``agent`` (built with ``preset`` and ``overrides``, then ``load(checkpoint)``)
+    under evaluation ``protocol``; ``seed`` is its training seed (it picks the episodes),
+    ``task`` the task it trained on, ``trained_steps`` what it trained for."""
+    spec = get_protocol(protocol)
+    if spec.trains:
+        raise ValueError(f"protocol {spec.id!r} trains: evaluate its marks with --checkpoints")
+    _check_task(task)
+    _check_seed(seed)
+    run = resolve(agent, preset, overrides, seed=seed, task=task, protocol=EXTERNAL,
+                  device=device, threads=threads)
+    directory = Path(checkpoint)
+    out = check_out_dir(out)
+    _set_threads(threads)
+    loaded = checked_load(spec_of(run).build(run), directory)
+    digest = checkpoint_digest(directory)
+    seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
+    evaluations = _evaluations(loaded, spec, trained_steps, spec.eval_tasks, seeds)
+    data = results.build(spec.id, task, _agent_record(run, loaded, trained_steps,
+                                                      env["git"]["commit"]),
+                         seed, seeds, evaluations, time.perf_counter() - t0, env, digest)
+    name = run_name(run.agent, task, EXTERNAL, seed, run.config_hash if run.overrides else None,
+                    spec.id)
+    return _write_results(out / f"{name}.json", data)
+
+
+def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathLike = "runs", *,
+                   preset: str | None = None, overrides: Mapping[str, Any] | None = None,
+                   seed: int = 0, task: str = "NeedlePick-Standard-v0", device: str | None = None,
+                   threads: int | None = None) -> Path:
+    """Evaluate training ``protocol``'s marks afterwards: at each mark ``step``, ``agent``
+    loaded from ``template.format(step=step)``, on ``task`` with the protocol's seeds. The
+    file records its last mark's checkpoint digest and ``agent.evaluated: after-training``."""
+    spec = get_protocol(protocol)
+    if not spec.trains:
+        raise ValueError(f"protocol {spec.id!r} evaluates one checkpoint: use --checkpoint")
+    if "{step}" not in template:
+        raise ValueError(f"--checkpoints {template!r} must contain {{step}}, e.g. 'DIR/step-{{step}}'")
+    _check_task(task)
+    _check_seed(seed)
+    run = resolve(agent, preset, overrides, protocol_preset=spec.preset, seed=seed, task=task,
+                  protocol=spec.id, device=device, threads=threads)
+    dirs = {step: Path(template.replace("{step}", str(step))) for step in spec.eval_steps()}
+    missing = [str(d) for d in dirs.values() if not d.is_dir()]
+    if missing:
+        raise ValueError(f"no checkpoint for {len(missing)} of the {len(dirs)} marks of "
+                         f"{spec.id!r}, first {missing[0]!r}")
+    out = check_out_dir(out)
+    _set_threads(threads)
+    seeds, t0, env, evaluations = spec.eval_seeds(seed), time.perf_counter(), environment(), []
+    for step, directory in dirs.items():
+        loaded = checked_load(spec_of(run).build(run), directory)
+        evaluations += _evaluations(loaded, spec, step, (task,), seeds)
+    record = {**_agent_record(run, loaded, commit=env["git"]["commit"]),
+              "evaluated": "after-training"}
+    data = results.build(spec.id, task, record, seed, seeds, evaluations,
+                         time.perf_counter() - t0, env, checkpoint_digest(dirs[max(dirs)]))
+    name = run_name(run.agent, task, spec.id, seed, run.config_hash if run.overrides else None)
+    return _write_results(out / f"{name}.json", data)
+
+
+class PolicyAgent(Agent):
+    """A callable ``policy(obs) -> int`` (and its optional ``reset()``) as an agent."""
+
+    preset = "default"
+
+    def __init__(self, policy: Callable[[Any], int], name: str, obs_mode: str, h_clutch: int,
+                 supervision: str) -> None:
+        super().__init__(0)
+        self.policy, self.name, self.obs_mode, self.h_clutch = policy, name, obs_mode, h_clutch
+        self._supervision = supervision
+
+    @property
+    def supervision(self) -> str:
+        return self._supervision
+
+    def reset(self) -> None:
+        reset = getattr(self.policy, "reset", None)
+        if callable(reset):
+            reset()
+
+    def act(self, obs: Any) -> int:
+        return self.policy(obs)
+
+
+def _policy_origin(policy: Callable) -> dict:
+    """``agent.origin`` of a callable: its function's or class's entry, distribution, source."""
+    owner = policy if isinstance(policy, type) or hasattr(policy, "__qualname__") else type(policy)
+    module = getattr(owner, "__module__", None) or "__main__"
+    entry = f"{module}:{getattr(owner, '__qualname__', type(policy).__name__)}"
+    return outside.origin(owner, entry)
+
+
+def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
+                    task: str = "NeedlePick-Standard-v0", obs_mode: str, h_clutch: int = 0,
+                    name: str, supervision: str, seed: int = 0,
+                    out: str | os.PathLike = "runs") -> Path:
+    """Evaluate ``policy`` (``policy(obs) -> int``, observations of ``obs_mode`` with Virtual
+    Clutch ``h_clutch``) under evaluation ``protocol``, as trained on ``task`` with training
+    seed ``seed``; ``name`` labels its row, ``supervision`` (a key of ``SUPERVISION``) says
+    what it learned from. Returns the results file's path (it has no checkpoint to verify)."""
+    from ..tasks.arguments import OBS_MODES
+
+    if not callable(policy):
+        raise ValueError(f"policy must be callable (obs -> action), got {type(policy).__name__}")
+    spec = get_protocol(protocol)
+    if spec.trains:
+        raise ValueError(f"protocol {spec.id!r} trains; evaluate a callable under one of the "
+                         "evaluation protocols")
+    if not isinstance(name, str) or not outside.NAME.fullmatch(name):
+        raise ValueError(f"name {name!r} must be letters, digits, '.', '_' or '-' (at most 64)")
+    if supervision not in SUPERVISION:
+        raise ValueError(f"unknown supervision {supervision!r}; one of {', '.join(SUPERVISION)}")
+    if obs_mode not in OBS_MODES:
+        raise ValueError(f"unknown obs_mode {obs_mode!r}; one of {', '.join(OBS_MODES)}")
+    if not isinstance(h_clutch, int) or isinstance(h_clutch, bool) or h_clutch < 0:
+        raise ValueError(f"h_clutch must be a non-negative integer, got {h_clutch!r}")
+    _check_task(task)
+    _check_seed(seed)
+    out = check_out_dir(out)
+    agent = PolicyAgent(policy, name, obs_mode, h_clutch, supervision)
+    seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
+    evaluations = _evaluations(agent, spec, 0, spec.eval_tasks, seeds)
+    record = {"name": name, "preset": "default", "config_hash": RunConfig(name).config_hash,
+              "config": {}, "overrides": {}, "supervision": supervision, "trained_steps": 0,
+              "origin": _policy_origin(policy)}
+    data = results.build(spec.id, task, record, seed, seeds, evaluations,
+                         time.perf_counter() - t0, env)
+    return _write_results(out / f"{run_name(name, task, EXTERNAL, seed, None, spec.id)}.json",
+                          data)

@@ -1,0 +1,105 @@
+"""The agent interface, enforced where the runner calls it.
+
+Outside code gets things wrong; each breach ends the command with one line naming the agent
+and what it did (:class:`AgentError`, a :class:`ValueError` the CLI prints), before any
+results file is written: an ``act`` that raises or returns anything but an action of
+``Discrete(9)``, a ``train`` that reports steps out of order or past its budget or returns
+before it, a ``save`` that writes nothing.
+"""
+
+from __future__ import annotations
+
+import numbers
+from pathlib import Path
+from typing import Any, Callable
+
+from ..agents.base import Agent
+from ..tasks.actions import N_ACTIONS
+
+
+class AgentError(ValueError):
+    """An agent that broke the interface (one line: the agent and what it did)."""
+
+
+def check_action(name: str, action: Any) -> int:
+    """``action`` as an int of ``Discrete(9)``, or :class:`AgentError` naming what it was."""
+    if isinstance(action, bool) or not isinstance(action, numbers.Integral):
+        shown = repr(action) if len(repr(action)) <= 60 else repr(action)[:57] + "..."
+        raise AgentError(f"agent {name!r}: act returned {shown} ({type(action).__name__}), "
+                         f"not an action of Discrete({N_ACTIONS})")
+    if not 0 <= int(action) < N_ACTIONS:
+        raise AgentError(f"agent {name!r}: act returned {int(action)}, outside "
+                         f"Discrete({N_ACTIONS}) (0 to {N_ACTIONS - 1})")
+    return int(action)
+
+
+def checked_act(agent: Agent) -> Callable[[Any], int]:
+    """``agent.act`` with its failures and bad actions as :class:`AgentError`."""
+    def act(obs: Any) -> int:
+        try:
+            action = agent.act(obs)
+        except AgentError:
+            raise
+        except Exception as exc:
+            raise AgentError(f"agent {agent.name!r}: act raised {type(exc).__name__}: "
+                             f"{_line(exc)}") from None
+        return check_action(agent.name, action)
+    return act
+
+
+def checked_reset(agent: Agent) -> None:
+    try:
+        agent.reset()
+    except Exception as exc:
+        raise AgentError(f"agent {agent.name!r}: reset raised {type(exc).__name__}: "
+                         f"{_line(exc)}") from None
+
+
+def _line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+class StepCount:
+    """The steps ``train`` reports through its callback: each one after the last, none past
+    ``steps``; :meth:`finished` refuses a ``train`` that returned before them."""
+
+    def __init__(self, name: str, start: int, steps: int) -> None:
+        self.name, self.last, self.steps = name, start, steps
+
+    def __call__(self, step: Any) -> int:
+        if isinstance(step, bool) or not isinstance(step, numbers.Integral):
+            raise AgentError(f"agent {self.name!r}: train reported step {step!r}, not an integer")
+        if step > self.steps:
+            raise AgentError(f"agent {self.name!r}: train reported step {step}, past its "
+                             f"{self.steps} steps")
+        if step != self.last + 1:
+            raise AgentError(f"agent {self.name!r}: train reported step {step} after step "
+                             f"{self.last} (one callback per environment step)")
+        self.last = int(step)
+        return self.last
+
+    def finished(self) -> None:
+        if self.last < self.steps:
+            raise AgentError(f"agent {self.name!r}: train returned at step {self.last} of its "
+                             f"{self.steps} steps")
+
+
+def checked_load(agent: Agent, directory: Path) -> Agent:
+    """``agent.load(directory)``, an outside agent's failure as one line; returns ``agent``."""
+    if not Path(directory).is_dir():
+        raise ValueError(f"{str(directory)!r} is not a checkpoint directory")
+    try:
+        agent.load(directory)
+    except ValueError:
+        raise
+    except Exception as exc:
+        raise AgentError(f"agent {agent.name!r}: load raised {type(exc).__name__}: "
+                         f"{_line(exc)}") from None
+    return agent
+
+
+def check_saved(agent: Agent, directory: Path) -> None:
+    """Refuse a ``save`` that left ``directory`` without a file."""
+    if not directory.is_dir() or not any(p.is_file() for p in directory.rglob("*")):
+        raise AgentError(f"agent {agent.name!r}: save wrote nothing to {str(directory)!r}")
