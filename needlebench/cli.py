@@ -80,7 +80,7 @@ def _run(args: argparse.Namespace) -> int:
 
     path = train(args.agent, args.task, args.protocol, args.seed, args.out, preset=args.preset,
                  device=args.device, overrides=parse_set(args.set), threads=args.threads,
-                 checkpoint_every=args.checkpoint_every)
+                 checkpoint_every=args.checkpoint_every, eval_workers=args.eval_workers)
     return _report(path)
 
 
@@ -97,8 +97,12 @@ def _eval(args: argparse.Namespace) -> int:
     from .protocols.results import load
     from .protocols.runner import evaluate_checkpoint
 
-    path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device,
-                               threads=args.threads)
+    try:
+        path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out, device=args.device,
+                                   threads=args.threads, workers=args.workers)
+    except KeyboardInterrupt:
+        print("\nneedlebench: interrupted: no results file written", file=sys.stderr)
+        return 130
     data = load(path)
     for e in data["evaluations"]:
         print(f"  {e['task']:34s} success {e['success_rate']:.2f} ({e['n_episodes']} episodes)")
@@ -199,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--checkpoint-every", type=_count(1), default=None, metavar="STEPS",
                    help="also checkpoint every STEPS env steps between evaluation marks, so an "
                         "interrupted run resumes from there (default: at marks only)")
+    r.add_argument("--eval-workers", type=_count(1), default=1, metavar="N",
+                   help="processes for the evaluations at marks, one torch thread each "
+                        "(default 1: in the training process)")
     _torch_arguments(r)
     r.set_defaults(func=_run)
 
@@ -208,6 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--protocol", default="paper-transfer",
                    choices=[p.id for p in PROTOCOLS.values() if not p.trains])
     e.add_argument("--out", type=_path, default="runs")
+    e.add_argument("--workers", type=_count(1), default=None, metavar="N",
+                   help="processes playing the episodes, --threads torch threads each (default: "
+                        "the cores, capped by the episodes; 1: this process); the same file")
     _torch_arguments(e)
     e.set_defaults(func=_eval)
 
@@ -258,10 +268,15 @@ def main(argv: list[str] | None = None) -> int:
     task = getattr(args, "task", None)
     if task is not None and task not in gym.registry:
         return _fail(f"unknown task {task!r} (see `needlebench list`)")
+    from .protocols.parallel import WorkerError
+
     try:
         return args.func(args)
     except ValueError as exc:  # bad input found by the library: one line, no traceback
         return _fail(str(exc))
+    except WorkerError as exc:  # an evaluation worker raised or died: the episode, one line
+        print(f"needlebench: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

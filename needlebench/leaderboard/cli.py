@@ -67,7 +67,8 @@ def _verify(args: argparse.Namespace) -> int:
 
         torch.set_num_threads(args.threads)
     try:
-        done = verify(args.file, args.checkpoint, args.episodes, args.dir, device=args.device)
+        done = verify(args.file, args.checkpoint, args.episodes, args.dir, device=args.device,
+                      workers=args.workers, threads=args.threads)
     except Mismatch as exc:
         print(f"{args.file}: not verified: {exc}", file=sys.stderr)
         return 1
@@ -106,5 +107,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
                    help="episodes to replay, drawn from the file across its tasks (default 10)")
     r.add_argument("--dir", default="leaderboard", help="leaderboard folder")
     r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
-    r.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    r.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (of each worker: default 1)")
+    r.add_argument("--workers", type=int, default=None,
+                   help="processes replaying the episodes (default: the cores, capped by the "
+                        "episodes; 1: this process)")
     r.set_defaults(func=_verify)

@@ -79,8 +79,11 @@ def _outcome(e: dict) -> str:
 
 
 def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int = 10,
-           dir: str | os.PathLike = "leaderboard", device: str | None = None) -> Verified:
-    """Replay ``episodes`` of ``file``'s episodes from ``checkpoint`` (see the module).
+           dir: str | os.PathLike = "leaderboard", device: str | None = None,
+           workers: int | None = 1, threads: int | None = None) -> Verified:
+    """Replay ``episodes`` of ``file``'s episodes from ``checkpoint`` (see the module), in
+    ``workers`` processes with ``threads`` torch threads each, as ``needlebench eval`` plays
+    them (:mod:`~needlebench.protocols.parallel`; one worker: this process).
 
     :class:`Mismatch` for a checkpoint that is not the file's or an episode that replays
     otherwise; :class:`ValueError` for a file or checkpoint that cannot be read.
@@ -89,7 +92,8 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
 
     from ..agents.registry import from_checkpoint
     from ..agents.run_config import read_run_record
-    from ..protocols.runner import check_device, env_factory, evaluate
+    from ..protocols.parallel import check_workers, play
+    from ..protocols.runner import check_device
 
     file, checkpoint = Path(file), Path(checkpoint)
     if not file.is_file():
@@ -109,19 +113,16 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     if not picked:
         raise Mismatch(f"{file.name} has no evaluation at step {step}, its checkpoint's")
     agent = from_checkpoint(checkpoint, device=device)
+    tasks = list(dict.fromkeys(e["task"] for e in picked))
+    picked.sort(key=lambda e: tasks.index(e["task"]))  # by task: one environment each
+    episodes = [(e["task"], e["seed"]) for e in picked]
+    workers = check_workers(workers, len(episodes))
     replayed = []
-    for task in dict.fromkeys(e["task"] for e in picked):
-        want = [e for e in picked if e["task"] == task]
-        env = env_factory(task, agent)()
-        try:
-            got = evaluate(agent, env, [e["seed"] for e in want])
-        finally:
-            env.close()
-        for w, g in zip(want, got):
-            if not _same(w, g):
-                raise Mismatch(f"{file.name}: {task} episode seed {w['seed']} at step {step}: "
-                               f"the file has {_outcome(w)}, the replay {_outcome(g)}")
-            replayed.append(dict(g, task=task))
+    for w, g in zip(picked, play(agent, checkpoint, episodes, workers, device, threads)):
+        if not _same(w, g):
+            raise Mismatch(f"{file.name}: {w['task']} episode seed {w['seed']} at step {step}: "
+                           f"the file has {_outcome(w)}, the replay {_outcome(g)}")
+        replayed.append(dict(g, task=w["task"]))
     name = canonical_name(data, sha)
     if not (Path(dir) / SUBMISSIONS / name).is_file():
         return Verified(replayed, None)
@@ -132,7 +133,8 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
               "episodes": [{k: e[k] for k in ("task", "seed", "success", "return", "length")}
                            for e in replayed],
               "device": str(getattr(agent, "device", "cpu")),
-              "threads": torch.get_num_threads(), **_machine(),
+              "threads": torch.get_num_threads() if workers == 1 else threads or 1,
+              "workers": workers, **_machine(),
               "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     folder = Path(dir) / VERIFICATIONS
     folder.mkdir(exist_ok=True)

@@ -12,6 +12,7 @@ run's is its final checkpoint's).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -24,12 +25,13 @@ import gymnasium as gym
 
 from ..agents.base import Agent, same_config
 from ..agents.registry import build, resolve, restore
-from ..agents.run_config import RunConfig, read_run_record
+from ..agents.run_config import RunConfig, read_run_record, write_run_record
 from ..rollout import rollout
 from ..tasks.wrappers import make_env
 from . import results
 from .digest import checkpoint_digest
 from .environment import environment
+from .parallel import Pool, by_task, check_workers, play
 from .progress import Progress
 from .run_dir import PROGRESS, check_out_dir, locked, save_checkpoint, tensorboard
 from .specs import PROTOCOLS, Protocol, get_protocol
@@ -98,7 +100,8 @@ def run_dir_name(run: RunConfig, evaluation: str | None = None) -> str:
 def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: str | os.PathLike,
           preset: str | None = None, device: str | None = None,
           progress: bool | None = None, overrides: Mapping[str, Any] | None = None,
-          threads: int | None = None, checkpoint_every: int | None = None) -> Path:
+          threads: int | None = None, checkpoint_every: int | None = None,
+          eval_workers: int = 1) -> Path:
     """Train ``agent_name`` on ``task`` under a training protocol; returns the results file.
 
     ``preset`` defaults to the protocol's (``smoke``) where the agent has it, else the agent's
@@ -106,7 +109,8 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     ``progress``: None shows a bar on a terminal and phase lines always; False is silent.
     ``threads``: torch CPU threads (default: torch's own). ``checkpoint_every``: also save a
     checkpoint to resume from every this many steps between marks (default: at marks only).
-    Neither is part of the run's identity.
+    ``eval_workers``: processes for the marks' evaluations (:mod:`.parallel`; default 1, in
+    this process, while training has the core). None of these is part of the run's identity.
     """
     spec = protocol if isinstance(protocol, Protocol) else get_protocol(protocol)
     if not spec.trains:
@@ -122,13 +126,14 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
         raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
     run = resolve(agent_name, preset, overrides, protocol_preset=spec.preset, seed=seed,
                   task=task, protocol=spec.id, device=device, threads=threads)
+    eval_workers = check_workers(eval_workers, spec.eval_episodes)
     out = check_out_dir(out)
     _set_threads(run.threads)
     agent = build(run)
     run_dir = out / run_dir_name(run)
     run_dir.mkdir(exist_ok=True)
     with locked(run_dir):
-        return _train(run, agent, spec, out, run_dir, progress, checkpoint_every)
+        return _train(run, agent, spec, out, run_dir, progress, checkpoint_every, eval_workers)
 
 
 def _set_threads(threads: int | None) -> None:
@@ -139,7 +144,7 @@ def _set_threads(threads: int | None) -> None:
 
 
 def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Path,
-           progress: bool | None, checkpoint_every: int | None) -> Path:
+           progress: bool | None, checkpoint_every: int | None, eval_workers: int) -> Path:
     task, seed = run.task, run.seed
     state_file = run_dir / PROGRESS  # a copy for watchers (a sweep); the checkpoint's is the truth
     final, old = run_dir / "checkpoint", run_dir / ".checkpoint.old"
@@ -181,7 +186,8 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         bar.step(evaluations[-1]["success_rate"] if evaluations else None)
         write(step, scalars)
         if step in marks:
-            ev = results.evaluation(step, task, evaluate(agent, eval_env, seeds))
+            ev = results.evaluation(step, task, _evaluate_mark(agent, run, step, eval_env, seeds,
+                                                               pool, run_dir))
             evaluations.append(ev)
             log.info("step %d: evaluation success %.2f over %d episodes", step,
                      ev["success_rate"], ev["n_episodes"])
@@ -197,9 +203,12 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         results.write_json(state_file, state)
         return step in marks
 
+    stack = contextlib.ExitStack()  # the evaluation workers, if any, end with the run
+    pool = stack.enter_context(Pool(eval_workers, run.device)) if eval_workers > 1 else None
     try:
-        agent.train(make_env, spec.train_steps, callback, run_dir, start_step=start,
-                    demo_steps=spec.demo_steps)
+        with stack:
+            agent.train(make_env, spec.train_steps, callback, run_dir, start_step=start,
+                        demo_steps=spec.demo_steps)
     except KeyboardInterrupt:
         bar.close()
         done = _saved(run_dir).get("step", 0)
@@ -213,6 +222,22 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
                          time.perf_counter() - t0, run_env,
                          checkpoint_digest(final) if final.is_dir() else None)
     return _write_results(out / f"{run_dir.name}.json", data)
+
+
+def _evaluate_mark(agent: Agent, run: RunConfig, step: int, env: gym.Env, seeds: list[int],
+                   pool: Pool | None, run_dir: Path) -> list[dict]:
+    """A mark's episodes: the agent's own, or the pool's, built from its state saved now."""
+    if pool is None:
+        return evaluate(agent, env, seeds)
+    import shutil
+
+    saved = run_dir / ".eval-agent"
+    shutil.rmtree(saved, ignore_errors=True)
+    agent.save(saved)
+    write_run_record(saved, run, step=step)
+    pool.load(saved)
+    shutil.rmtree(saved)
+    return pool.play([(run.task, s) for s in seeds])
 
 
 def _saved(run_dir: Path) -> dict:
@@ -242,32 +267,36 @@ def _write_results(path: Path, data: dict) -> Path:
 
 
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
-                        device: str | None = None, threads: int | None = None) -> Path:
+                        device: str | None = None, threads: int | None = None,
+                        workers: int | None = 1) -> Path:
     """Evaluate a trained checkpoint under an evaluation protocol (transfer, robustness).
 
     The agent, its config, training task, protocol and seed come from the checkpoint's
     ``run.json``; the training seed picks the evaluation episodes (the protocol's seeds for
     it, as for every results file). The file is ``<training run>-<protocol>.json``.
+    ``workers``: processes playing the episodes (:mod:`.parallel`; None: the cores, capped by
+    the episodes), with ``threads`` torch threads each (default 1; one worker: this process,
+    torch's own). The file is the same for any number.
     """
     spec = get_protocol(protocol)
     if spec.trains:
         raise ValueError(f"protocol {spec.id!r} trains; evaluate with one of "
                          + ", ".join(p.id for p in PROTOCOLS.values() if not p.trains))
     check_device(device)
+    workers = check_workers(workers, spec.eval_episodes * len(spec.eval_tasks))
     checkpoint = Path(checkpoint)
     trained = read_run_record(checkpoint)["step"]
     digest = checkpoint_digest(checkpoint)  # of what is loaded next
     out = check_out_dir(out)
-    _set_threads(threads)
+    if workers == 1:
+        _set_threads(threads)
     run, agent = restore(checkpoint, device=device)
     seed, train_task = run.seed, run.task
     seeds = spec.eval_seeds(seed)
     t0 = time.perf_counter()
-    evaluations = []
-    for task in spec.eval_tasks:
-        env = env_factory(task, agent)()
-        evaluations.append(results.evaluation(trained, task, evaluate(agent, env, seeds)))
-        env.close()
+    episodes = [(task, s) for task in spec.eval_tasks for s in seeds]
+    records = by_task(episodes, play(agent, checkpoint, episodes, workers, device, threads))
+    evaluations = [results.evaluation(trained, task, records[task]) for task in spec.eval_tasks]
     data = results.build(spec.id, train_task, _agent_record(run, agent, trained), seed, seeds,
                          evaluations, time.perf_counter() - t0, checkpoint=digest)
     name = run_dir_name(run, spec.id)
