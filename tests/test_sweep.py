@@ -9,7 +9,7 @@ import pytest
 
 from needlebench.cli import main
 from needlebench.protocols.results import load, problems
-from needlebench.protocols.runner import train
+from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.sweep import Grid, parse_seeds, read_grid, run_sweep, submit_new
 
 HOOKS = Path(__file__).with_name("sweep_hooks")  # its sitecustomize: the workers' kill hook
@@ -118,6 +118,17 @@ def test_evaluations_run_on_each_finished_checkpoint(kill_dir, tmp_path):
     assert len(result.submitted) == 2 and result.exit_code == 0
     submit_new(result, tmp_path / "board")  # the same files again: refused, reported
     assert len(result.rejected) == 2 and result.exit_code == 1
+
+
+def test_an_evaluation_job_spreads_its_episodes_over_its_cpus(kill_dir, tmp_path):
+    grid = Grid(agents="scripted", protocol="smoke", evaluate="paper-robustness")
+    result = run_sweep(grid, tmp_path / "sweep", cpus_per_run=2, poll_s=0.2,
+                       stream=io.StringIO())
+    assert result.exit_code == 0
+    swept = load(result.statuses[1].file)  # played by two worker processes in its Ray task
+    alone = load(evaluate_checkpoint(tmp_path / "sweep" / result.statuses[0].job.run_name
+                                     / "checkpoint", "paper-robustness", tmp_path, workers=1))
+    assert swept["evaluations"] == alone["evaluations"] and swept["seeds"] == alone["seeds"]
 
 
 def test_killed_worker_resumes_and_failure_is_reported(kill_dir, tmp_path):

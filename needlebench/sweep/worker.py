@@ -1,7 +1,9 @@
 """What one Ray task does: call the runner with the job (no other training path).
 
 The results file comes back as text, so the driver writes it into its own ``out`` whichever
-node ran the job; checkpoints stay in the worker's ``out`` (shared storage on a cluster).
+node ran the job; checkpoints stay in the worker's ``out`` (shared storage on a cluster). An
+evaluation job spreads its episodes over as many worker processes as it has CPUs, one torch
+thread each (:mod:`~needlebench.protocols.parallel`: the same file as one process writes).
 """
 
 from __future__ import annotations
@@ -30,5 +32,6 @@ def run_job(job: Job, out: str, device: str | None, threads: int, board=None,
                             checkpoint_every=checkpoint_every)
     else:
         path = runner.evaluate_checkpoint(Path(out) / job.run_name / "checkpoint",
-                                          job.evaluation, out, device=device, threads=threads)
+                                          job.evaluation, out, device=device, threads=1,
+                                          workers=threads)
     return {"file": path.name, "text": path.read_text(), "node": node, "attempt": attempt}
