@@ -1,0 +1,83 @@
+"""Evaluation episodes/s in one process against N worker processes, and whether the two
+results files agree (every field but ``created_utc`` and ``wall_time_s``).
+
+Trains a checkpoint per agent into a temporary folder first (``smoke`` protocol: bc and
+dagger on their ``smoke`` preset, scripted, DreamerfD on ``tiny``), then times
+``evaluate_checkpoint`` (what ``needlebench eval`` runs: agent restore and worker start-up
+included) with ``workers=1`` (this process, ``--threads`` torch threads, default 1: what each
+worker uses) and ``workers=N`` side by side, and prints the ratios. ``--episodes`` cuts the
+protocol's episodes per task, except for the agents named in ``--full``.
+
+    python benchmarks/eval_speed.py --episodes 20 --full bc     # bc: all of paper-transfer
+    python benchmarks/eval_speed.py --agents scripted --episodes 10 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import needlebench  # noqa: F401  (registers the tasks)
+from needlebench.protocols.parallel import cores
+from needlebench.protocols.runner import evaluate_checkpoint, train
+from needlebench.protocols.specs import PROTOCOLS
+
+PRESETS = {"bc": "smoke", "dagger": "smoke", "scripted": None, "dreamerfd": "tiny"}
+TIMES = ("created_utc", "wall_time_s")
+
+
+def _untimed(path: Path) -> dict:
+    return {k: v for k, v in json.loads(path.read_text()).items() if k not in TIMES}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--agents", nargs="+", default=list(PRESETS), choices=list(PRESETS))
+    parser.add_argument("--protocol", default="paper-transfer",
+                        choices=[p.id for p in PROTOCOLS.values() if not p.trains])
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="episodes per task (default: the protocol's)")
+    parser.add_argument("--full", nargs="*", default=[],
+                        help="agents that play the protocol's full episodes whatever --episodes")
+    parser.add_argument("--workers", type=int, default=cores())
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch threads of the one-process run (default 1, as each worker)")
+    args = parser.parse_args()
+    full = PROTOCOLS[args.protocol]
+    with tempfile.TemporaryDirectory(prefix="eval-speed-") as tmp:
+        tmp = Path(tmp)
+        rows = []
+        for agent in args.agents:
+            t0 = time.perf_counter()
+            path = train(agent, "NeedlePick-Standard-v0", "smoke", 0, tmp / "runs",
+                         preset=PRESETS[agent], progress=False, threads=args.threads)
+            print(f"{agent}: smoke checkpoint in {time.perf_counter() - t0:.0f} s", flush=True)
+            cut = args.episodes if args.episodes and agent not in args.full else full.eval_episodes
+            PROTOCOLS[full.id] = dataclasses.replace(full, eval_episodes=cut)
+            n = cut * len(full.eval_tasks)
+            timed, files = {}, {}
+            for workers in (1, args.workers):
+                t0 = time.perf_counter()
+                files[workers] = evaluate_checkpoint(path.with_suffix("") / "checkpoint", full.id,
+                                                     tmp / f"w{workers}", threads=args.threads,
+                                                     workers=workers)
+                timed[workers] = time.perf_counter() - t0
+                print(f"  {workers} worker(s): {n} episodes in {timed[workers]:.1f} s "
+                      f"({n / timed[workers]:.2f}/s)", flush=True)
+            same = _untimed(files[1]) == _untimed(files[args.workers])
+            rows.append((agent, n, n / timed[1], n / timed[args.workers], same))
+        PROTOCOLS[full.id] = full
+    print(f"\n{full.id}, 1 process against {args.workers} workers:")
+    print(f"  {'agent':10s} {'episodes':>8s} {'1: eps/s':>9s} {f'{args.workers}: eps/s':>9s} "
+          f"{'ratio':>6s}  files agree")
+    for agent, n, one, many, same in rows:
+        print(f"  {agent:10s} {n:8d} {one:9.2f} {many:9.2f} {many / one:6.2f}  "
+              f"{'yes' if same else 'NO'}")
+
+
+if __name__ == "__main__":
+    main()
