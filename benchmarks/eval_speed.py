@@ -6,7 +6,9 @@ dagger on their ``smoke`` preset, scripted, DreamerfD on ``tiny``), then times
 ``evaluate_checkpoint`` (what ``needlebench eval`` runs: agent restore and worker start-up
 included) with ``workers=1`` (this process, ``--threads`` torch threads, default 1: what each
 worker uses) and ``workers=N`` side by side, and prints the ratios. ``--episodes`` cuts the
-protocol's episodes per task, except for the agents named in ``--full``.
+protocol's episodes per task, except for the agents named in ``--full``. Each timing also
+prints the cores that other processes used meanwhile (``/proc/stat`` less this process and
+its workers): on a shared machine, a ratio is only as good as that figure is near 0.
 
     python benchmarks/eval_speed.py --episodes 20 --full bc     # bc: all of paper-transfer
     python benchmarks/eval_speed.py --agents scripted --episodes 10 --workers 2
@@ -17,6 +19,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -28,6 +32,16 @@ from needlebench.protocols.specs import PROTOCOLS
 
 PRESETS = {"bc": "smoke", "dagger": "smoke", "scripted": None, "dreamerfd": "tiny"}
 TIMES = ("created_utc", "wall_time_s")
+
+
+def _cpu() -> tuple[float, float]:
+    """CPU seconds: the machine's busy time, and this process's and its reaped workers'."""
+    with open("/proc/stat") as f:
+        ticks = [int(x) for x in f.readline().split()[1:]]
+    busy = (sum(ticks) - ticks[3] - ticks[4]) / os.sysconf("SC_CLK_TCK")  # less idle, iowait
+    own = sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
+                                                 resource.getrusage(resource.RUSAGE_CHILDREN)))
+    return busy, own
 
 
 def _untimed(path: Path) -> dict:
@@ -61,13 +75,15 @@ def main() -> None:
             n = cut * len(full.eval_tasks)
             timed, files = {}, {}
             for workers in (1, args.workers):
-                t0 = time.perf_counter()
+                t0, (busy, own) = time.perf_counter(), _cpu()
                 files[workers] = evaluate_checkpoint(path.with_suffix("") / "checkpoint", full.id,
                                                      tmp / f"w{workers}", threads=args.threads,
                                                      workers=workers)
                 timed[workers] = time.perf_counter() - t0
+                others = ((_cpu()[0] - busy) - (_cpu()[1] - own)) / timed[workers]
                 print(f"  {workers} worker(s): {n} episodes in {timed[workers]:.1f} s "
-                      f"({n / timed[workers]:.2f}/s)", flush=True)
+                      f"({n / timed[workers]:.2f}/s); other processes used {others:.2f} cores",
+                      flush=True)
             same = _untimed(files[1]) == _untimed(files[args.workers])
             rows.append((agent, n, n / timed[1], n / timed[args.workers], same))
         PROTOCOLS[full.id] = full

@@ -16,6 +16,7 @@ import contextlib
 import json
 import logging
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -229,8 +230,6 @@ def _evaluate_mark(agent: Agent, run: RunConfig, step: int, env: gym.Env, seeds:
     """A mark's episodes: the agent's own, or the pool's, built from its state saved now."""
     if pool is None:
         return evaluate(agent, env, seeds)
-    import shutil
-
     saved = run_dir / ".eval-agent"
     shutil.rmtree(saved, ignore_errors=True)
     agent.save(saved)
@@ -275,8 +274,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     ``run.json``; the training seed picks the evaluation episodes (the protocol's seeds for
     it, as for every results file). The file is ``<training run>-<protocol>.json``.
     ``workers``: processes playing the episodes (:mod:`.parallel`; None: the cores, capped by
-    the episodes), with ``threads`` torch threads each (default 1; one worker: this process,
-    torch's own). The file is the same for any number.
+    the episodes), ``threads`` torch threads each (default 1; one: here, torch's own).
     """
     spec = get_protocol(protocol)
     if spec.trains:
