@@ -80,11 +80,12 @@ def _run(args: argparse.Namespace) -> int:
         sys.stderr.write("needlebench: loading\r")
         sys.stderr.flush()
     from .agents.registry import parse_set
+    from .protocols.run_dir import RunOptions
     from .protocols.runner import train
 
+    options = RunOptions(args.device, args.threads, args.checkpoint_every, args.eval_workers)
     path = train(args.agent, args.task, args.protocol, args.seed, args.out, preset=args.preset,
-                 device=args.device, overrides=parse_set(args.set), threads=args.threads,
-                 checkpoint_every=args.checkpoint_every)
+                 overrides=parse_set(args.set), options=options)
     return _report(path)
 
 
@@ -108,18 +109,23 @@ def _eval(args: argparse.Namespace) -> int:
     common = {"device": args.device, "threads": args.threads}
     built = {"preset": args.preset, "overrides": parse_set(args.set), "seed": args.seed or 0,
              "task": args.task or "NeedlePick-Standard-v0", **common}
-    if args.checkpoints is not None:
-        if args.agent is None:
-            return _fail("eval --checkpoints needs --agent NAME (the class that loads them)")
-        path = external.evaluate_marks(args.agent, args.checkpoints, args.protocol, args.out,
-                                       **built)
-    elif args.agent is not None and not (Path(args.checkpoint) / "run.json").is_file():
-        path = external.evaluate_weights(args.agent, args.checkpoint, args.protocol, args.out,
-                                         trained_steps=args.trained_steps, **built)
-    else:
-        _record_only(args)
-        path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out,
-                                   trust_code=args.trust_code or args.agent is not None, **common)
+    try:
+        if args.checkpoints is not None:
+            if args.agent is None:
+                return _fail("eval --checkpoints needs --agent NAME (the class that loads them)")
+            path = external.evaluate_marks(args.agent, args.checkpoints, args.protocol, args.out,
+                                           **built)
+        elif args.agent is not None and not (Path(args.checkpoint) / "run.json").is_file():
+            path = external.evaluate_weights(args.agent, args.checkpoint, args.protocol, args.out,
+                                             trained_steps=args.trained_steps, **built)
+        else:
+            _record_only(args)
+            path = evaluate_checkpoint(args.checkpoint, args.protocol, args.out,
+                                       trust_code=args.trust_code or args.agent is not None,
+                                       workers=args.workers, **common)
+    except KeyboardInterrupt:
+        print("\nneedlebench: interrupted: no results file written", file=sys.stderr)
+        return 130
     data = load(path)
     for e in data["evaluations"]:
         print(f"  {e['task']:34s} success {e['success_rate']:.2f} ({e['n_episodes']} episodes)")
@@ -238,6 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--checkpoint-every", type=_count(1), default=None, metavar="STEPS",
                    help="also checkpoint every STEPS env steps between evaluation marks, so an "
                         "interrupted run resumes from there (default: at marks only)")
+    r.add_argument("--eval-workers", type=_count(1), default=1, metavar="N",
+                   help="processes for the evaluations at marks, one torch thread each "
+                        "(default 1: in the training process)")
     _torch_arguments(r)
     r.set_defaults(func=_run)
 
@@ -266,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rebuild the outside agent a run record names: this imports and runs "
                         "its code")
     e.add_argument("--out", type=_path, default="runs")
+    e.add_argument("--workers", type=_count(1), default=None, metavar="N",
+                   help="processes playing the episodes, --threads torch threads each (default: "
+                        "the cores, capped by the episodes; 1: this process); the same file")
     _torch_arguments(e)
     e.set_defaults(func=_eval)
 
@@ -316,10 +328,15 @@ def main(argv: list[str] | None = None) -> int:
     task = getattr(args, "task", None)
     if task is not None and task not in gym.registry:
         return _fail(f"unknown task {task!r} (see `needlebench list`)")
+    from .protocols.parallel import WorkerError
+
     try:
         return args.func(args)
     except ValueError as exc:  # bad input found by the library: one line, no traceback
         return _fail(str(exc))
+    except WorkerError as exc:  # an evaluation worker raised or died: the episode, one line
+        print(f"needlebench: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

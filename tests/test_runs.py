@@ -16,7 +16,7 @@ from needlebench.agents.run_config import write_run_record
 from needlebench.cli import main
 from needlebench.protocols import results
 from needlebench.protocols.digest import checkpoint_digest
-from needlebench.protocols.run_dir import locked
+from needlebench.protocols.run_dir import RunOptions, locked
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 from needlebench.seeds import demo_seed, training_seed
@@ -74,13 +74,14 @@ def test_a_run_killed_between_marks_resumes_from_its_checkpoint_every(tmp_path, 
     import needlebench.protocols.runner as runner
 
     whole = _evaluations(train("random", TASK, TINY, 0, tmp_path / "whole", progress=False,
-                               checkpoint_every=15))
+                               options=RunOptions(checkpoint_every=15)))
     assert whole == _evaluations(train("random", TASK, TINY, 0, tmp_path / "plain",
                                        progress=False))
     plain = RandomAgent.train
     monkeypatch.setattr(RandomAgent, "train", killed_at(plain, 50))
     with pytest.raises(SystemExit, match="checkpoint at step 45"):
-        train("random", TASK, TINY, 0, tmp_path / "split", progress=False, checkpoint_every=15)
+        train("random", TASK, TINY, 0, tmp_path / "split", progress=False,
+              options=RunOptions(checkpoint_every=15))
     state = json.loads(next((tmp_path / "split").glob("*/progress.json")).read_text())
     assert state["step"] == 45 and [e["step"] for e in state["evaluations"]] == [20, 40]
     monkeypatch.setattr(RandomAgent, "train", plain)
@@ -94,14 +95,15 @@ def test_a_run_killed_between_marks_resumes_from_its_checkpoint_every(tmp_path, 
                                                    "dirty": False}]}
     assert results.problems(data) == []
     with pytest.raises(ValueError, match="checkpoint_every must be a positive integer, got 0"):
-        train("random", TASK, TINY, 0, tmp_path / "zero", progress=False, checkpoint_every=0)
+        train("random", TASK, TINY, 0, tmp_path / "zero", progress=False,
+              options=RunOptions(checkpoint_every=0))
 
 
 def test_a_kill_between_the_checkpoint_and_its_progress_copy_resumes(tmp_path, monkeypatch):
     """The progress is saved inside the checkpoint: a kill after the checkpoint's rename and
     before the run folder's copy of the progress resumes from that checkpoint, as if unbroken."""
     whole = _evaluations(train("random", TASK, TINY, 0, tmp_path / "whole", progress=False,
-                               checkpoint_every=15))
+                               options=RunOptions(checkpoint_every=15)))
     plain = results.write_json
 
     def killed(path, data):
@@ -111,11 +113,13 @@ def test_a_kill_between_the_checkpoint_and_its_progress_copy_resumes(tmp_path, m
 
     monkeypatch.setattr(results, "write_json", killed)
     with pytest.raises(SystemExit, match="checkpoint at step 45"):
-        train("random", TASK, TINY, 0, tmp_path / "split", progress=False, checkpoint_every=15)
+        train("random", TASK, TINY, 0, tmp_path / "split", progress=False,
+              options=RunOptions(checkpoint_every=15))
     run_dir = next((tmp_path / "split").iterdir())
     assert json.loads((run_dir / "progress.json").read_text())["step"] == 40  # the copy lags
     monkeypatch.setattr(results, "write_json", plain)
-    path = train("random", TASK, TINY, 0, tmp_path / "split", progress=False, checkpoint_every=15)
+    path = train("random", TASK, TINY, 0, tmp_path / "split", progress=False,
+                 options=RunOptions(checkpoint_every=15))
     assert _evaluations(path) == whole
 
 

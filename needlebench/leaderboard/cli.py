@@ -68,7 +68,7 @@ def _verify(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     try:
         done = verify(args.file, args.checkpoint, args.episodes, args.dir, device=args.device,
-                      trust_code=args.trust_code)
+                      trust_code=args.trust_code, workers=args.workers, threads=args.threads)
     except Mismatch as exc:
         print(f"{args.file}: not verified: {exc}", file=sys.stderr)
         return 1
@@ -112,4 +112,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
                    help="rebuild an outside agent (a plugin's row): this imports and runs its "
                         "code, only at the source digest its file records; without it such a "
                         "row is refused")
+    r.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (of each worker: default 1)")
+    r.add_argument("--workers", type=int, default=None,
+                   help="processes replaying the episodes (default: the cores, capped by the "
+                        "episodes; 1: this process)")
     r.set_defaults(func=_verify)

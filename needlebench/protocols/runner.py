@@ -12,8 +12,10 @@ run's is its final checkpoint's).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -21,18 +23,18 @@ from typing import Any, Callable, Mapping
 
 import gymnasium as gym
 
-from ..agents.base import Agent, same_config
+from ..agents.base import Agent
 from ..agents.registry import build, origin_of, resolve, restore, spec_of
 from ..agents.run_config import RunConfig, read_run_record
 from ..rollout import rollout
 from ..tasks.wrappers import make_env
-from ..untrusted import read_json
 from . import results
 from .digest import checkpoint_digest
 from .environment import environment
 from .guard import AgentError, StepCount, checked_act, checked_reset
+from .parallel import Pool, by_task, check_workers, play
 from .progress import Progress
-from .run_dir import PROGRESS, check_out_dir, locked, save_checkpoint, tensorboard
+from .run_dir import RunDir, RunOptions, check_out_dir
 from .specs import PROTOCOLS, Protocol, get_protocol
 
 log = logging.getLogger(__name__)
@@ -106,18 +108,17 @@ def run_dir_name(run: RunConfig, evaluation: str | None = None) -> str:
 
 
 def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: str | os.PathLike,
-          preset: str | None = None, device: str | None = None,
-          progress: bool | None = None, overrides: Mapping[str, Any] | None = None,
-          threads: int | None = None, checkpoint_every: int | None = None) -> Path:
+          preset: str | None = None, overrides: Mapping[str, Any] | None = None,
+          progress: bool | None = None, options: RunOptions | None = None) -> Path:
     """Train ``agent_name`` on ``task`` under a training protocol; returns the results file.
 
     ``preset`` defaults to the protocol's (``smoke``) where the agent has it, else the agent's
     own default. ``overrides`` change hyperparameters of the preset (``--set key=value``).
     ``progress``: None shows a bar on a terminal and phase lines always; False is silent.
-    ``threads``: torch CPU threads (default: torch's own). ``checkpoint_every``: also save a
-    checkpoint to resume from every this many steps between marks (default: at marks only).
-    Neither is part of the run's identity.
+    ``options`` (:class:`~.run_dir.RunOptions`): device, threads, checkpoints between marks,
+    evaluation workers; none of it is part of the run's identity.
     """
+    options = options or RunOptions()
     spec = protocol if isinstance(protocol, Protocol) else get_protocol(protocol)
     if not spec.trains:
         raise ValueError(f"protocol {spec.id!r} evaluates a checkpoint: use `needlebench eval`")
@@ -125,20 +126,16 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
         raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
     if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
         raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
-    check_device(device)
-    if checkpoint_every is not None and (not isinstance(checkpoint_every, int)
-                                         or isinstance(checkpoint_every, bool)
-                                         or checkpoint_every < 1):
-        raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
+    check_device(options.device)
     run = resolve(agent_name, preset, overrides, protocol_preset=spec.preset, seed=seed,
-                  task=task, protocol=spec.id, device=device, threads=threads)
+                  task=task, protocol=spec.id, device=options.device, threads=options.threads)
+    workers = check_workers(options.eval_workers, spec.eval_episodes)
     out = check_out_dir(out)
     _set_threads(run.threads)
     agent = build(run)
-    run_dir = out / run_dir_name(run)
-    run_dir.mkdir(exist_ok=True)
-    with locked(run_dir):
-        return _train(run, agent, spec, out, run_dir, progress, checkpoint_every)
+    folder = RunDir(out / run_dir_name(run))
+    with folder.lock():
+        return _train(run, agent, spec, out, folder, progress, options.checkpoint_every, workers)
 
 
 def _set_threads(threads: int | None) -> None:
@@ -148,40 +145,24 @@ def _set_threads(threads: int | None) -> None:
         torch.set_num_threads(threads)
 
 
-def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Path,
-           progress: bool | None, checkpoint_every: int | None) -> Path:
+def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, folder: RunDir,
+           progress: bool | None, checkpoint_every: int | None, eval_workers: int) -> Path:
+    """The protocol's loop: train, evaluate at its marks, checkpoint; resumed from the run
+    folder's last checkpoint (:meth:`RunDir.resume`)."""
     task, seed = run.task, run.seed
-    state_file = run_dir / PROGRESS  # a copy for watchers (a sweep); the checkpoint's is the truth
-    final, old = run_dir / "checkpoint", run_dir / ".checkpoint.old"
-    if old.exists() and not final.exists():  # killed between the two renames of a save
-        os.replace(old, final)
-    evaluations, start, elapsed = [], 0, 0.0
-    saved = _saved(run_dir)
-    if saved:  # resume from the last checkpoint
-        start, elapsed = saved["step"], saved["wall_time_s"]
-        record = read_run_record(final) if start > 0 else None
-        # A checkpoint saved before a field was added or removed (at its neutral value) resumes.
-        if saved["agent"] != run.config_hash and not (record and same_config(
-                agent.config(), record["config"], agent.compatible_fields())):
-            raise ValueError(f"{str(run_dir)!r} holds a run with another config; use a new --out")
-        evaluations = [e for e in saved["evaluations"] if e["step"] <= start]
-        if record:
-            if record["step"] != start:
-                raise ValueError(f"{str(run_dir)!r}: its checkpoint is not of step {start}, "
-                                 "the progress file's; use a new --out")
-            agent.load(final)
-    run_env = saved.get("environment") if start else None
-    run_env = _resumed(run_env, start) if run_env else environment()  # the code that trains
+    resumed = folder.resume(agent, run)
+    start, evaluations = resumed.step, list(resumed.evaluations)
+    run_env = _resumed(resumed.environment, start) if resumed.environment else environment()
     make_env = env_factory(task, agent)
     eval_env = make_env()
     seeds = spec.eval_seeds(seed)
     marks = set(spec.eval_steps())
-    writer = tensorboard(run_dir, start)
+    writer = folder.tensorboard(start)
     bar = Progress(spec.train_steps, start, sys.stderr.isatty() if progress is None else progress,
                    progress is not False)
     log.info("%s (%s) on %s, %s, seed %d: steps %d to %d -> %s", run.agent, run.preset, task,
-             spec.id, seed, start, spec.train_steps, run_dir)
-    t0 = time.perf_counter() - elapsed
+             spec.id, seed, start, spec.train_steps, folder.path)
+    t0 = time.perf_counter() - resumed.wall_time_s
 
     def write(step: int, scalars: Mapping[str, float] | None) -> None:
         for key, value in (scalars or {}).items():
@@ -194,7 +175,8 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         bar.step(evaluations[-1]["success_rate"] if evaluations else None)
         write(step, scalars)
         if step in marks:
-            ev = results.evaluation(step, task, evaluate(agent, eval_env, seeds))
+            ev = results.evaluation(step, task, _evaluate_mark(agent, run, step, eval_env, seeds,
+                                                               pool, folder))
             evaluations.append(ev)
             log.info("step %d: evaluation success %.2f over %d episodes", step,
                      ev["success_rate"], ev["n_episodes"])
@@ -205,28 +187,31 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, run_dir: Pat
         writer.flush()
         state = {"step": step, "evaluations": evaluations, "wall_time_s": time.perf_counter() - t0,
                  "agent": run.config_hash, "environment": run_env}
-        save_checkpoint(run_dir, agent, run, state, step=step,
-                        commit=run_env.get("git", {}).get("commit"))
-        results.write_json(state_file, state)
+        folder.save(agent, run, state, step=step, commit=run_env.get("git", {}).get("commit"))
+        results.write_json(folder.progress_copy, state)  # for watchers (a sweep)
         return step in marks
 
+    stack = contextlib.ExitStack()  # the evaluation workers, if any, end with the run
+    pool = stack.enter_context(Pool(eval_workers, run.device)) if eval_workers > 1 else None
     try:
-        _call_train(run, agent, make_env, spec, callback, run_dir, start)
+        with stack:
+            _call_train(run, agent, make_env, spec, callback, folder.path, start)
         count.finished()
     except KeyboardInterrupt:
         bar.close()
-        done = _saved(run_dir).get("step", 0)
-        raise SystemExit(f"\ninterrupted: checkpoint at step {done} in {run_dir}; rerun the "
-                         "same command to resume") from None
+        done = folder.saved().get("step", 0)
+        raise SystemExit(f"\ninterrupted: checkpoint at step {done} in {folder.path}; rerun "
+                         "the same command to resume") from None
     finally:
         eval_env.close()
         writer.close()
         bar.close()
     commit = run_env.get("git", {}).get("commit")
+    final = folder.checkpoint
     data = results.build(spec.id, task, _agent_record(run, agent, commit=commit), seed, seeds,
                          evaluations, time.perf_counter() - t0, run_env,
                          checkpoint_digest(final) if final.is_dir() else None)
-    return _write_results(out / f"{run_dir.name}.json", data)
+    return _write_results(out / f"{folder.path.name}.json", data)
 
 
 def _call_train(run: RunConfig, agent: Agent, make_env, spec: Protocol, callback, run_dir: Path,
@@ -242,15 +227,14 @@ def _call_train(run: RunConfig, agent: Agent, make_env, spec: Protocol, callback
             raise
         raise AgentError(f"agent {run.agent!r}: train raised {type(exc).__name__}: "
                          f"{' '.join(str(exc).split())[:200]}") from None
-
-
-def _saved(run_dir: Path) -> dict:
-    """The progress saved with the run's checkpoint ({} before the first one); a checkpoint
-    from before progress moved into it has its progress beside it."""
-    for path in (run_dir / "checkpoint" / PROGRESS, run_dir / PROGRESS):
-        if path.is_file():
-            return read_json(path)
-    return {}
+def _evaluate_mark(agent: Agent, run: RunConfig, step: int, env: gym.Env, seeds: list[int],
+                   pool: Pool | None, folder: RunDir) -> list[dict]:
+    """A mark's episodes: the agent's own, or the pool's, built from its state saved now."""
+    if pool is None:
+        return evaluate(agent, env, seeds)
+    pool.load(folder.save_scratch(agent, run, step))
+    shutil.rmtree(folder.scratch)
+    return pool.play([(run.task, s) for s in seeds])
 
 
 def _resumed(run_env: dict, start: int) -> dict:
@@ -272,33 +256,35 @@ def _write_results(path: Path, data: dict) -> Path:
 
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
                         device: str | None = None, threads: int | None = None,
-                        trust_code: bool = False) -> Path:
+                        trust_code: bool = False, workers: int | None = 1) -> Path:
     """Evaluate a trained checkpoint under an evaluation protocol (transfer, robustness).
 
     The agent, its config, training task, protocol and seed come from the checkpoint's
     ``run.json``; the training seed picks the evaluation episodes (the protocol's seeds for
     it, as for every results file). The file is ``<training run>-<protocol>.json``. An outside
     agent's record is rebuilt only with ``trust_code`` (it imports and runs its code).
+    ``workers``: processes playing the episodes (:mod:`.parallel`; None: the cores, capped by
+    the episodes), ``threads`` torch threads each (default 1; one: here, torch's own).
     """
     spec = get_protocol(protocol)
     if spec.trains:
         raise ValueError(f"protocol {spec.id!r} trains; evaluate with one of "
                          + ", ".join(p.id for p in PROTOCOLS.values() if not p.trains))
     check_device(device)
+    workers = check_workers(workers, spec.eval_episodes * len(spec.eval_tasks))
     checkpoint = Path(checkpoint)
     trained = read_run_record(checkpoint)["step"]
     digest = checkpoint_digest(checkpoint)  # of what is loaded next
     out = check_out_dir(out)
-    _set_threads(threads)
+    if workers == 1:
+        _set_threads(threads)
     run, agent = restore(checkpoint, device=device, trust_code=trust_code)
     seed, train_task = run.seed, run.task
     seeds = spec.eval_seeds(seed)
     t0 = time.perf_counter()
-    evaluations = []
-    for task in spec.eval_tasks:
-        env = env_factory(task, agent)()
-        evaluations.append(results.evaluation(trained, task, evaluate(agent, env, seeds)))
-        env.close()
+    episodes = [(task, s) for task in spec.eval_tasks for s in seeds]
+    records = by_task(episodes, play(agent, checkpoint, episodes, workers, device, threads))
+    evaluations = [results.evaluation(trained, task, records[task]) for task in spec.eval_tasks]
     env = environment()
     record = _agent_record(run, agent, trained, env["git"]["commit"])
     data = results.build(spec.id, train_task, record, seed, seeds, evaluations,

@@ -14,6 +14,7 @@ from typing import TextIO
 
 from ..atomic import write_atomic
 from ..protocols.results import load, problems
+from ..protocols.run_dir import RunDir
 from ..untrusted import read_json
 from .grid import Grid, Job
 from .status import Status, View, trains
@@ -190,7 +191,7 @@ def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, pol
                     view.changed(st)
             for st in statuses.values():
                 if st.state == "running" and st.job.evaluation is None:
-                    st.success = _latest(out / st.job.run_name / "progress.json", st.success)
+                    st.success = _latest(RunDir(out / st.job.run_name).progress_copy, st.success)
             view.table(statuses.values())
     except KeyboardInterrupt:
         for ref in pending:
