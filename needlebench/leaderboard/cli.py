@@ -107,7 +107,6 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
                    help="episodes to replay, drawn from the file across its tasks (default 10)")
     r.add_argument("--dir", default="leaderboard", help="leaderboard folder")
     r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
-    r.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     r.add_argument("--trust-code", action="store_true",
                    help="rebuild an outside agent (a plugin's row): this imports and runs its "
                         "code, only at the source digest its file records; without it such a "
