@@ -331,7 +331,7 @@ def test_every_agent_refuses_unknown_presets_and_hyperparameters():
     (["render", "--seed", "-1"], "--seed: must be at least 0, got -1"),
     (["render", "--out", "FILE/x.png"], "is not a directory"),
     (["demos", "--steps", "-5"], "--steps: must be at least 1, got -5"),
-    (["run", "--agent", "random", "--preset", "nonsense"], "invalid choice: 'nonsense'"),
+    (["run", "--agent", "random", "--preset", "nonsense"], "has no presets, got preset 'nonsense'"),
     (["run", "--agent", "random", "--preset", "small"], "agent 'random' has no presets"),
     (["run", "--agent", "random", "--out", ""], "--out: empty path"),
     (["run", "--agent", "random", "--out", "FILE"], "is a file"),
@@ -424,5 +424,5 @@ def test_set_is_applied_and_recorded_for_every_agent_name(name):
 def test_list_shows_an_agents_settable_keys_on_its_variant(capsys):
     assert main(["list", "--agent", "dreamerv2", "--preset", "tiny"]) == 0
     out = capsys.readouterr().out
-    assert "dreamerv2, preset tiny:" in out and "\n  bc                       0.0\n" in out
+    assert "dreamerv2 (needlebench), preset tiny:" in out and "\n  bc                       0.0\n" in out
     assert "preset" not in out.split(":", 1)[1]  # the preset's name is not settable
