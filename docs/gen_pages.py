@@ -28,7 +28,7 @@ import mkdocs_gen_files
 import needlebench  # noqa: F401  (registers the tasks)
 from needlebench.agents import registry
 from needlebench.agents.base import SUPERVISION
-from needlebench.leaderboard import pages, reported
+from needlebench.leaderboard import pages
 from needlebench.leaderboard.cells import REFERENCE, eval_estimate, groups
 from needlebench.leaderboard.submissions import load_submissions
 from needlebench.leaderboard.tables import Table, eval_table, markdown, training_table
@@ -52,9 +52,10 @@ def write(path: str, text: str) -> None:
 
 
 def rst(text: str) -> str:
-    """A docstring's reST/Sphinx markup as Markdown: roles and ````literals```` become code."""
-    text = re.sub(r":(?:py:)?\w+:`~?([^`]+)`", lambda m: f"`{m.group(1).split('.')[-1]}`"
-                  if m.group(0).split("`")[1].startswith("~") else f"`{m.group(1)}`", text)
+    """A docstring's reST/Sphinx markup as Markdown: roles and ````literals```` become code
+    (as ``docs/griffe_rst.py`` does for the API reference)."""
+    text = re.sub(r":(?:py:)?\w+:`(~?)([^`]+)`",
+                  lambda m: f"`{m.group(2).split('.')[-1] if m.group(1) else m.group(2)}`", text)
     return re.sub(r"``(.+?)``", r"`\1`", text)
 
 
@@ -226,7 +227,7 @@ def field_comments(cls: type) -> dict[str, str]:
     except (OSError, TypeError):
         return out
     tokens = list(tokenize.generate_tokens(io.StringIO(source).readline))
-    for i, tok in enumerate(tokens):
+    for tok in tokens:
         if tok.type == tokenize.COMMENT:
             line = tok.line.strip()
             m = re.match(r"^(\w+)\s*:", line)
@@ -290,7 +291,8 @@ def agent_page(name: str, spec) -> str:
              md_table(["family", "supervision (default config)", "presets", "default preset"],
                       [[spec.family, f"`{spec.supervision({})}`",
                         ", ".join(f"`{p}`" for p in spec.presets) or "—", default_text(spec)]]),
-             "", f"Supervision is what the agent learns from ({', '.join(f'`{k}`: {v}' for k, v in SUPERVISION.items())}).",
+             "", "Supervision is what the agent learns from ("
+             + ", ".join(f"`{k}`: {v}" for k, v in SUPERVISION.items()) + ").",
              ""]
     variant = registry.DREAMER_VARIANTS.get(name)
     if variant:
@@ -326,7 +328,8 @@ def agent_page(name: str, spec) -> str:
         paper = [(c, p) for c, p in training_table(records).rows if p]
         lines += ["### The paper's reported numbers", "",
                   "As the leaderboard shows them beside ours (reported, not reproduced here; "
-                  f"{reported.CURVE_SOURCE}).", "",
+                  "the curve's source is in the [leaderboard](../leaderboard/index.md)'s "
+                  "captions).", "",
                   markdown(Table("paper", training_table(records).headers, paper)), ""]
     return "\n".join(lines)
 
