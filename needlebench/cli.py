@@ -199,7 +199,7 @@ def _render(args: argparse.Namespace) -> int:
         return _fail(f"render: --size must be at most 2048, got {args.size}")
     if args.checkpoint is not None:
         print(render_checkpoint(args.checkpoint, out, seed=args.seed, size=args.size,
-                                task=args.task))
+                                task=args.task, trust_code=args.trust_code))
         return 0
     print(render_episode(args.task or "NeedlePick-Standard-v0", out, seed=args.seed or 0,
                          size=args.size, obs_mode=args.obs_mode))
@@ -307,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=_count(0), default=None,
                    help="default: 0, or the checkpoint's first evaluation episode")
     g.add_argument("--size", type=_count(16), default=320, help="frame size in pixels")
+    g.add_argument("--trust-code", action="store_true",
+                   help="render an outside agent's checkpoint: this imports and runs its code")
     g.add_argument("--obs-mode", choices=["rgb", "dsa"], default="rgb",
                    help="rgb: the camera; dsa: RGB, depth and the three DSA channels side by side")
     g.set_defaults(func=_render)

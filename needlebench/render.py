@@ -89,21 +89,25 @@ def _save(frames: list[np.ndarray], out: Path, stack: int = 0) -> None:
 
 
 def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
-                      seed: int | None = None, size: int = 320, task: str | None = None) -> str:
+                      seed: int | None = None, size: int = 320, task: str | None = None,
+                      trust_code: bool = False) -> str:
     """A GIF (every step) or PNG (four key frames) of one greedy episode of a trained agent:
     the camera frame beside the agent's image input (the three DSA channels), the action taken
     on each frame. ``seed``: the first evaluation episode of its run by default; ``task``: its
-    training task by default."""
+    training task by default. An outside agent is rebuilt only with ``trust_code`` (that runs
+    its code)."""
     from .agents.registry import restore
+    from .protocols.guard import checked_act
     from .protocols.runner import env_factory
     from .protocols.specs import get_protocol
 
-    run, agent = restore(checkpoint)
+    run, agent = restore(checkpoint, trust_code=trust_code)
     task = task or run.task
     seed = get_protocol(run.protocol).eval_seeds(run.seed)[0] if seed is None else seed
     env = env_factory(task, agent, render_mode="rgb_array")()
     agent.bind(env)
     agent.reset()
+    act_checked = checked_act(agent)
     frames = []
 
     def frame(obs, text: str) -> np.ndarray:
@@ -115,7 +119,7 @@ def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
         return _label(np.concatenate(parts, axis=1), text)
 
     def act(obs) -> int:
-        action = agent.act(obs)
+        action = act_checked(obs)
         frames.append(frame(obs, f"step {len(frames)}: {ACTION_NAMES[action]}"))
         return action
 

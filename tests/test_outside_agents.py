@@ -263,6 +263,9 @@ def test_a_checkpoint_s_record_never_imports_outside_code_unasked(plugin, tmp_pa
     with pytest.raises(ValueError, match="imports and runs that code"):
         from_checkpoint(ckpt)
     assert from_checkpoint(ckpt, trust_code=True).name == "reinforce"
+    args = ["render", "--checkpoint", str(ckpt), "--out", str(tmp_path / "ep.png"), "--size", "32"]
+    assert main(args) == 2
+    assert main(args + ["--trust-code"]) == 0 and (tmp_path / "ep.png").is_file()
 
 
 def test_an_sb3_loop_saves_at_the_protocol_s_marks(tmp_path, monkeypatch):
