@@ -41,8 +41,7 @@ def checked_act(agent: Agent) -> Callable[[Any], int]:
         except AgentError:
             raise
         except Exception as exc:
-            raise AgentError(f"agent {agent.name!r}: act raised {type(exc).__name__}: "
-                             f"{_line(exc)}") from None
+            raise raised(agent.name, "act", exc) from None
         return check_action(agent.name, action)
     return act
 
@@ -51,13 +50,14 @@ def checked_reset(agent: Agent) -> None:
     try:
         agent.reset()
     except Exception as exc:
-        raise AgentError(f"agent {agent.name!r}: reset raised {type(exc).__name__}: "
-                         f"{_line(exc)}") from None
+        raise raised(agent.name, "reset", exc) from None
 
 
-def _line(exc: BaseException) -> str:
+def raised(name: str, call: str, exc: BaseException) -> AgentError:
+    """The one line for agent ``name``'s ``call`` (act, train, save, ...) that raised ``exc``."""
     text = " ".join(str(exc).split())
-    return text if len(text) <= 200 else text[:197] + "..."
+    text = text if len(text) <= 200 else text[:197] + "..."
+    return AgentError(f"agent {name!r}: {call} raised {type(exc).__name__}: {text}")
 
 
 class StepCount:
@@ -94,8 +94,7 @@ def checked_load(agent: Agent, directory: Path) -> Agent:
     except ValueError:
         raise
     except Exception as exc:
-        raise AgentError(f"agent {agent.name!r}: load raised {type(exc).__name__}: "
-                         f"{_line(exc)}") from None
+        raise raised(agent.name, "load", exc) from None
     return agent
 
 

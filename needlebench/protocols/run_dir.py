@@ -15,7 +15,7 @@ from ..agents.base import Agent, same_config
 from ..agents.run_config import RunConfig, read_run_record, write_run_record
 from ..atomic import write_json
 from ..untrusted import read_json
-from .guard import AgentError, check_saved
+from .guard import check_saved, raised
 
 
 def check_out_dir(out: str | os.PathLike) -> Path:
@@ -173,6 +173,5 @@ def _save_agent(agent: Agent, directory: Path) -> None:
     except (ValueError, KeyboardInterrupt):
         raise
     except Exception as exc:
-        raise AgentError(f"agent {agent.name!r}: save raised {type(exc).__name__}: "
-                         f"{' '.join(str(exc).split())[:200]}") from None
+        raise raised(agent.name, "save", exc) from None
     check_saved(agent, directory)

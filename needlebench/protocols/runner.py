@@ -31,7 +31,7 @@ from ..tasks.wrappers import make_env
 from . import results
 from .digest import checkpoint_digest
 from .environment import environment
-from .guard import AgentError, StepCount, checked_act, checked_reset
+from .guard import AgentError, StepCount, checked_act, checked_reset, raised
 from .parallel import Pool, by_task, check_workers, play
 from .progress import Progress
 from .run_dir import RunDir, RunOptions, check_out_dir
@@ -225,8 +225,9 @@ def _call_train(run: RunConfig, agent: Agent, make_env, spec: Protocol, callback
     except Exception as exc:
         if spec_of(run).origin is None:
             raise
-        raise AgentError(f"agent {run.agent!r}: train raised {type(exc).__name__}: "
-                         f"{' '.join(str(exc).split())[:200]}") from None
+        raise raised(run.agent, "train", exc) from None
+
+
 def _evaluate_mark(agent: Agent, run: RunConfig, step: int, env: gym.Env, seeds: list[int],
                    pool: Pool | None, folder: RunDir) -> list[dict]:
     """A mark's episodes: the agent's own, or the pool's, built from its state saved now."""
