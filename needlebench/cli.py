@@ -100,6 +100,7 @@ def _report(path: Path) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from .agents.registry import parse_set
+    from .agents.run_config import RUN_RECORD
     from .protocols import external
     from .protocols.results import load
     from .protocols.runner import evaluate_checkpoint
@@ -115,7 +116,7 @@ def _eval(args: argparse.Namespace) -> int:
                 return _fail("eval --checkpoints needs --agent NAME (the class that loads them)")
             path = external.evaluate_marks(args.agent, args.checkpoints, args.protocol, args.out,
                                            **built)
-        elif args.agent is not None and not (Path(args.checkpoint) / "run.json").is_file():
+        elif args.agent is not None and not (Path(args.checkpoint) / RUN_RECORD).is_file():
             path = external.evaluate_weights(args.agent, args.checkpoint, args.protocol, args.out,
                                              trained_steps=args.trained_steps, **built)
         else:

@@ -23,7 +23,7 @@ import inspect
 import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from .base import SUPERVISION, Agent
 
@@ -154,3 +154,10 @@ def origin(cls: type, entry: str, dist: tuple[str | None, str | None] | None = N
     name, version = dist if dist is not None else distribution_of(cls)
     return {"entry": entry, "distribution": name, "version": version,
             "source_sha256": source_digest(cls)}
+
+
+def outside_origin(agent: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    """The ``origin`` of a results file's ``agent`` record when it is outside code; None for
+    needlebench's own (and for files from before origins were recorded)."""
+    origin = agent.get("origin")
+    return origin if origin and origin.get("distribution") != "needlebench" else None

@@ -31,7 +31,9 @@ class AgentSpec:
     """How to build an agent: ``build(run)``; its presets (``configs(preset)`` is the variant's
     typed config on that preset) and its default preset; ``configs`` None: no hyperparameters.
     ``supervision(config)`` is what it learns from with that config (a config of a results
-    file); ``origin`` says where an outside agent comes from (None: needlebench's own)."""
+    file); an outside agent has its class ``cls`` and how it was found, ``origin`` (its
+    ``entry``, the name it was looked up by, its distribution where an entry point says it;
+    None: needlebench's own); :meth:`origin_record` says the rest when a file needs it."""
 
     build: Callable[[RunConfig], Agent]
     configs: Callable[[str], Any] | None = None
@@ -41,6 +43,7 @@ class AgentSpec:
     supervision: Callable[[Mapping[str, Any]], str] = lambda config: "none"
     name: str = ""
     origin: Mapping[str, Any] | None = None
+    cls: type | None = None
 
     def fields(self, preset: str) -> dict[str, Any]:
         """The settable hyperparameters on ``preset`` and their values (``--set key=value``)."""
@@ -53,9 +56,13 @@ class AgentSpec:
         """Where it comes from, as ``needlebench list`` shows it."""
         if self.origin is None:
             return "needlebench"
-        dist = self.origin.get("distribution")
-        version = self.origin.get("version")
+        dist, version = self.origin["dist"] or outside.distribution_of(self.cls)
         return f"{dist} {version}" if dist else f"{self.origin['entry']} (no distribution)"
+
+    def origin_record(self) -> dict:
+        """An outside agent's ``agent.origin``: entry, distribution, version and source digest
+        (hashed now, from the code installed now)."""
+        return outside.origin(self.cls, self.origin["entry"], self.origin["dist"])
 
 
 # ---- the agents ---------------------------------------------------------------------------
@@ -165,7 +172,7 @@ def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None =
     return AgentSpec(build, (lambda preset: config_class()) if config_class else None,
                      ("default",) if config_class else (), lambda: "default", "outside",
                      lambda config: cls.supervision, name,
-                     {**outside.origin(cls, entry, dist), "lookup": given})
+                     {"entry": entry, "lookup": given, "dist": dist}, cls)
 
 
 def lookup(name: str) -> AgentSpec:
@@ -207,7 +214,7 @@ def origin_of(run: RunConfig, agent: Agent, commit: str | None = None) -> dict:
     ``commit``."""
     spec = spec_of(run)
     if spec.origin is not None:
-        return {k: v for k, v in spec.origin.items() if k != "lookup"}
+        return spec.origin_record()
     from .. import __version__
 
     cls = type(agent)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
+from ..agents.outside import outside_origin
 from ..atomic import write_atomic
 from ..protocols.supervision import LABELS, supervision
 from .checks import check_bytes, episodes_key, read_capped
@@ -85,8 +86,8 @@ class Record:
 def origin_text(data: dict) -> str:
     """Where an outside agent comes from, as its row shows it: its distribution and version,
     else its entry; "" for needlebench's own (and files from before origins were recorded)."""
-    origin = data["agent"].get("origin")
-    if not origin or origin.get("distribution") == "needlebench":
+    origin = outside_origin(data["agent"])
+    if origin is None:
         return ""
     dist = origin.get("distribution")
     return f"{dist} {origin.get('version') or ''}".strip() if dist else origin["entry"]

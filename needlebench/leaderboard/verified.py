@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ..agents.outside import outside_origin
 from ..protocols.results import loads
 
 VERIFICATIONS = "verifications"
@@ -43,8 +44,8 @@ def record_problem(record: Any, name: str, sha256: str, data: dict) -> str | Non
         return "made for another file: its submission name or results_sha256 is not this one's"
     if record.get("checkpoint") != data.get("checkpoint"):
         return "its checkpoint digest is not the submission's"
-    origin = data["agent"].get("origin") or {}
-    if origin and origin.get("distribution") != "needlebench" and (
+    origin = outside_origin(data["agent"])
+    if origin and (
             not isinstance(record.get("code"), dict)
             or record["code"].get("source_sha256") != origin.get("source_sha256")):
         return "does not name the agent's code at the source digest the submission records"

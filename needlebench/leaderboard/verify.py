@@ -78,19 +78,14 @@ def _outcome(e: dict) -> str:
     return f"success={e['success']}, return={e['return']}, length={e['length']}"
 
 
-def outside_origin(data: dict) -> dict | None:
-    """The ``agent.origin`` of a file whose agent is outside code (None: needlebench's own)."""
-    origin = data["agent"].get("origin")
-    return origin if origin and origin.get("distribution") != "needlebench" else None
-
-
 def _rebuild(data: dict, checkpoint: Path, device: str | None, trust_code: bool):
     """(the agent to replay, its checkpoint's step, the code replayed or None)."""
+    from ..agents.outside import outside_origin, source_digest
     from ..agents.registry import from_checkpoint, resolve, spec_of
     from ..agents.run_config import RUN_RECORD, read_run_record
     from ..protocols.guard import checked_load
 
-    origin = outside_origin(data)
+    origin = outside_origin(data["agent"])
     if origin is None:
         return from_checkpoint(checkpoint, device=device), read_run_record(checkpoint)["step"], None
     if not trust_code:
@@ -103,7 +98,7 @@ def _rebuild(data: dict, checkpoint: Path, device: str | None, trust_code: bool)
                   a.get("overrides") or None, seed=data["seeds"]["train"], task=data["task"]["id"],
                   protocol="external", device=device)
     spec = spec_of(run)
-    now = spec.origin["source_sha256"]
+    now = source_digest(spec.cls)
     if now != origin["source_sha256"]:
         raise ValueError(f"agent {a['name']!r}: the code at {origin['entry']} has source digest "
                          f"{str(now)[:16]}…, the file names {str(origin['source_sha256'])[:16]}…: "
@@ -132,6 +127,7 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     """
     import torch
 
+    from ..agents.run_config import RUN_RECORD
     from ..protocols.parallel import check_workers, play
     from ..protocols.runner import check_device
 
@@ -156,7 +152,7 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     picked.sort(key=lambda e: tasks.index(e["task"]))  # by task: one environment each
     episodes = [(e["task"], e["seed"]) for e in picked]
     # Workers rebuild from the run record; weights without one replay here.
-    workers = check_workers(workers, len(episodes)) if (checkpoint / "run.json").is_file() else 1
+    workers = check_workers(workers, len(episodes)) if (checkpoint / RUN_RECORD).is_file() else 1
     replayed = []
     for w, g in zip(picked, play(agent, checkpoint, episodes, workers, device, threads)):
         if not _same(w, g):
