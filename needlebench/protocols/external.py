@@ -23,38 +23,23 @@ from ..agents import outside
 from ..agents.base import SUPERVISION, Agent
 from ..agents.registry import resolve, spec_of
 from ..agents.run_config import RunConfig
-from ..tasks.registry import TASKS
 from . import results
 from .digest import checkpoint_digest
 from .environment import environment
 from .guard import checked_load
+from .parallel import by_task, play_serial
 from .run_dir import check_out_dir
-from .runner import _agent_record, _set_threads, _write_results, env_factory, evaluate, run_name
-from .specs import Protocol, get_protocol
+from .runner import _agent_record, _set_threads, _write_results, check_task_and_seed, run_name
+from .specs import get_protocol
 
 EXTERNAL = "external"  # the training protocol in the names of files of policies trained elsewhere
 
 
-def _check_task(task: str) -> None:
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
-
-
-def _check_seed(seed: Any) -> None:
-    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
-        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
-
-
-def _evaluations(agent: Agent, spec: Protocol, step: int, tasks: tuple[str, ...],
-                 seeds: list[int]) -> list[dict]:
-    out = []
-    for task in tasks:
-        env = env_factory(task, agent)()
-        try:
-            out.append(results.evaluation(step, task, evaluate(agent, env, seeds)))
-        finally:
-            env.close()
-    return out
+def _evaluations(agent: Agent, step: int, tasks: tuple[str, ...], seeds: list[int]) -> list[dict]:
+    """``agent``'s evaluation at ``step`` on each of ``tasks``, in this process."""
+    episodes = [(task, seed) for task in tasks for seed in seeds]
+    records = by_task(episodes, play_serial(agent, episodes))
+    return [results.evaluation(step, task, records[task]) for task in tasks]
 
 
 def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
@@ -68,8 +53,7 @@ def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
     spec = get_protocol(protocol)
     if spec.trains:
         raise ValueError(f"protocol {spec.id!r} trains: evaluate its marks with --checkpoints")
-    _check_task(task)
-    _check_seed(seed)
+    check_task_and_seed(task, seed)
     run = resolve(agent, preset, overrides, seed=seed, task=task, protocol=EXTERNAL,
                   device=device, threads=threads)
     directory = Path(checkpoint)
@@ -78,7 +62,7 @@ def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
     loaded = checked_load(spec_of(run).build(run), directory)
     digest = checkpoint_digest(directory)
     seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
-    evaluations = _evaluations(loaded, spec, trained_steps, spec.eval_tasks, seeds)
+    evaluations = _evaluations(loaded, trained_steps, spec.eval_tasks, seeds)
     data = results.build(spec.id, task, _agent_record(run, loaded, trained_steps,
                                                       env["git"]["commit"]),
                          seed, seeds, evaluations, time.perf_counter() - t0, env, digest)
@@ -99,8 +83,7 @@ def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathL
         raise ValueError(f"protocol {spec.id!r} evaluates one checkpoint: use --checkpoint")
     if "{step}" not in template:
         raise ValueError(f"--checkpoints {template!r} must contain {{step}}, e.g. 'DIR/step-{{step}}'")
-    _check_task(task)
-    _check_seed(seed)
+    check_task_and_seed(task, seed)
     run = resolve(agent, preset, overrides, protocol_preset=spec.preset, seed=seed, task=task,
                   protocol=spec.id, device=device, threads=threads)
     dirs = {step: Path(template.replace("{step}", str(step))) for step in spec.eval_steps()}
@@ -113,7 +96,7 @@ def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathL
     seeds, t0, env, evaluations = spec.eval_seeds(seed), time.perf_counter(), environment(), []
     for step, directory in dirs.items():
         loaded = checked_load(spec_of(run).build(run), directory)
-        evaluations += _evaluations(loaded, spec, step, (task,), seeds)
+        evaluations += _evaluations(loaded, step, (task,), seeds)
     record = {**_agent_record(run, loaded, commit=env["git"]["commit"]),
               "evaluated": "after-training"}
     data = results.build(spec.id, task, record, seed, seeds, evaluations,
@@ -178,12 +161,11 @@ def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
         raise ValueError(f"unknown obs_mode {obs_mode!r}; one of {', '.join(OBS_MODES)}")
     if not isinstance(h_clutch, int) or isinstance(h_clutch, bool) or h_clutch < 0:
         raise ValueError(f"h_clutch must be a non-negative integer, got {h_clutch!r}")
-    _check_task(task)
-    _check_seed(seed)
+    check_task_and_seed(task, seed)
     out = check_out_dir(out)
     agent = PolicyAgent(policy, name, obs_mode, h_clutch, supervision)
     seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
-    evaluations = _evaluations(agent, spec, 0, spec.eval_tasks, seeds)
+    evaluations = _evaluations(agent, 0, spec.eval_tasks, seeds)
     record = {"name": name, "preset": "default", "config_hash": RunConfig(name).config_hash,
               "config": {}, "overrides": {}, "supervision": supervision, "trained_steps": 0,
               "origin": _policy_origin(policy)}

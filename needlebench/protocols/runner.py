@@ -27,6 +27,7 @@ from ..agents.base import Agent
 from ..agents.registry import build, origin_of, resolve, restore, spec_of
 from ..agents.run_config import RunConfig, read_run_record
 from ..rollout import rollout
+from ..tasks.registry import TASKS
 from ..tasks.wrappers import make_env
 from . import results
 from .digest import checkpoint_digest
@@ -72,6 +73,15 @@ def _agent_record(run: RunConfig, agent: Agent, trained_steps: int | None = None
     if trained_steps is not None:
         record["trained_steps"] = trained_steps
     return record
+
+
+def check_task_and_seed(task: str, seed: Any) -> None:
+    """Refuse a task id that is not needlebench's (``needlebench list``) and a seed outside
+    [0, 2**31)."""
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
+    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
+        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
 
 
 def check_device(device: str | None) -> None:
@@ -122,10 +132,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     spec = protocol if isinstance(protocol, Protocol) else get_protocol(protocol)
     if not spec.trains:
         raise ValueError(f"protocol {spec.id!r} evaluates a checkpoint: use `needlebench eval`")
-    if task not in gym.registry:
-        raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
-    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
-        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
+    check_task_and_seed(task, seed)
     check_device(options.device)
     run = resolve(agent_name, preset, overrides, protocol_preset=spec.preset, seed=seed,
                   task=task, protocol=spec.id, device=options.device, threads=options.threads)
