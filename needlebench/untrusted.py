@@ -19,7 +19,8 @@ import numpy as np
 
 MAX_JSON_BYTES = 5_000_000  # the results reader's cap, for every JSON file read here
 MAX_JSON_DEPTH = 32  # nesting levels, as a results file's
-_PLAIN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+#: A plain name, as results files' names, presets and ids are (the schema's ``$defs/name``).
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 
 
 def _cut(text: str, limit: int = 200) -> str:
@@ -37,7 +38,7 @@ def loads(text: str, allow_nan: bool = True) -> Any:
         out: dict = {}
         for key, value in items:
             if key in out:
-                shown = key if _PLAIN.fullmatch(key) else json.dumps(_cut(key, 40))
+                shown = key if NAME.fullmatch(key) else json.dumps(_cut(key, 40))
                 raise ValueError(f"duplicate key {shown}")
             out[key] = value
         return out

@@ -25,11 +25,11 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping
 
+from ..untrusted import NAME
 from .base import SUPERVISION, Agent
 
 GROUP = "needlebench.agents"
 ENTRY = re.compile(r"[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*:[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*")
-NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")  # results files' names
 
 
 def is_entry(name: str) -> bool:

@@ -23,6 +23,7 @@ from ..agents import outside
 from ..agents.base import SUPERVISION, Agent
 from ..agents.registry import resolve, spec_of
 from ..agents.run_config import RunConfig
+from ..untrusted import NAME
 from . import results
 from .digest import checkpoint_digest
 from .environment import environment
@@ -153,7 +154,7 @@ def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
     if spec.trains:
         raise ValueError(f"protocol {spec.id!r} trains; evaluate a callable under one of the "
                          "evaluation protocols")
-    if not isinstance(name, str) or not outside.NAME.fullmatch(name):
+    if not isinstance(name, str) or not NAME.fullmatch(name):
         raise ValueError(f"name {name!r} must be letters, digits, '.', '_' or '-' (at most 64)")
     if supervision not in SUPERVISION:
         raise ValueError(f"unknown supervision {supervision!r}; one of {', '.join(SUPERVISION)}")

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import time
 from datetime import datetime
 from functools import lru_cache
@@ -19,6 +18,7 @@ from typing import Any
 
 from ..atomic import write_json as write_json  # results.write_json: runs and tests call it here
 from ..tasks.fsm import HORIZON
+from ..untrusted import NAME  # names, presets, protocol and task ids, override keys
 from ..untrusted import loads as loads  # results.loads: the leaderboard parses with it
 from .environment import environment
 from .plausible import episode_problem
@@ -29,8 +29,6 @@ from .supervision import supervision as supervision  # results.supervision(agent
 SCHEMA_VERSION = 1
 SCHEMA_PATH = Path(__file__).with_name("results.schema.json")
 _TOL = 1e-9
-# names, presets, protocol and task ids, override keys (the schema's $defs/name)
-NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 MAX_DEPTH = 32  # nesting levels (a results file needs 5; free-form ``config`` gets the rest)
 MAX_PROBLEMS = 50
 CREATED_RANGE = (datetime(2020, 1, 1), datetime(2100, 1, 1))  # created_utc, UTC
