@@ -10,6 +10,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from .tasks.registry import DEFAULT_TASK
+
 
 def _fail(message: str) -> int:
     print(f"needlebench: {message}", file=sys.stderr)
@@ -109,7 +111,7 @@ def _eval(args: argparse.Namespace) -> int:
         return _fail("eval: give one of --checkpoint DIR and --checkpoints 'DIR/step-{step}'")
     common = {"device": args.device, "threads": args.threads}
     built = {"preset": args.preset, "overrides": parse_set(args.set), "seed": args.seed or 0,
-             "task": args.task or "NeedlePick-Standard-v0", **common}
+             "task": args.task or DEFAULT_TASK, **common}
     try:
         if args.checkpoints is not None:
             if args.agent is None:
@@ -202,7 +204,7 @@ def _render(args: argparse.Namespace) -> int:
         print(render_checkpoint(args.checkpoint, out, seed=args.seed, size=args.size,
                                 task=args.task, trust_code=args.trust_code))
         return 0
-    print(render_episode(args.task or "NeedlePick-Standard-v0", out, seed=args.seed or 0,
+    print(render_episode(args.task or DEFAULT_TASK, out, seed=args.seed or 0,
                          size=args.size, obs_mode=args.obs_mode))
     return 0
 
@@ -231,7 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="train an agent under a protocol and write a results file")
     r.add_argument("--agent", default="dreamerfd", help=agent_help)
-    r.add_argument("--task", default="NeedlePick-Standard-v0")
+    r.add_argument("--task", default=DEFAULT_TASK)
     r.add_argument("--protocol", default="quick-train",
                    choices=[p.id for p in PROTOCOLS.values() if p.trains])
     r.add_argument("--seed", type=_count(0), default=0)
@@ -269,7 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=_count(0), default=None,
                    help="its training seed (no run.json; picks the episodes; default 0)")
     e.add_argument("--task", default=None, help="the task it trained on (no run.json; default "
-                   "NeedlePick-Standard-v0)")
+                   "NeedlePick-Standard-v1)")
     e.add_argument("--trained-steps", type=_count(0), default=0,
                    help="environment steps it trained for (no run.json; recorded)")
     e.add_argument("--trust-code", action="store_true",
@@ -283,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=_eval)
 
     d = sub.add_parser("demos", help="record scripted demonstrations (lossless .npz episodes)")
-    d.add_argument("--task", default="NeedlePick-Standard-v0")
+    d.add_argument("--task", default=DEFAULT_TASK)
     d.add_argument("--steps", type=_count(1), default=8000)
     d.add_argument("--obs-mode", default="dsa", choices=["dsa", "mixed"])
     d.add_argument("--h-clutch", type=_count(0), default=6)
@@ -303,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a trained agent's checkpoint: its greedy evaluation episode, the camera "
                         "beside its image input, the action on every frame")
     g.add_argument("--task", default=None,
-                   help="default: NeedlePick-Standard-v0, or the checkpoint's training task")
+                   help="default: NeedlePick-Standard-v1, or the checkpoint's training task")
     g.add_argument("--out", default="episode.gif", help="a .gif (animation) or .png (key frames)")
     g.add_argument("--seed", type=_count(0), default=None,
                    help="default: 0, or the checkpoint's first evaluation episode")

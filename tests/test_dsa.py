@@ -12,10 +12,8 @@ from needlebench.tasks.wrappers import DSAObservation, MixedObservation, Virtual
 
 def _exact_from_scene(env, noise=lambda d: d):
     """The paper-exact DSA of the env's current state (600 × 600 frame)."""
-    from needlebench.tasks.camera import depth_to_uint8
-
     frame = env.camera.render()
-    return dsa.dsa_exact(frame.rgb, noise(depth_to_uint8(frame.depth_mm)), frame.segmentation,
+    return dsa.dsa_exact(frame.rgb, noise(env.camera.depth_uint8(frame.depth_mm)), frame.segmentation,
                          env.scene.jaw_closed, int(env._fsm_state))
 
 

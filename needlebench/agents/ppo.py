@@ -101,9 +101,10 @@ class PPOAgent(Agent):
         from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
         from stable_baselines3.common.vec_env import VecTransposeImage
 
+        from ..tasks.registry import DEFAULT_TASK
         from ..tasks.wrappers import make_env
 
-        env = make_env("NeedlePick-Standard-v0", self.obs_mode, self.h_clutch)
+        env = make_env(DEFAULT_TASK, self.obs_mode, self.h_clutch)
         space, actions = env.observation_space, env.action_space
         env.close()
         if is_image_space(space) and not is_image_space_channels_first(space):

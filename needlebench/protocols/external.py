@@ -23,6 +23,7 @@ from ..agents import outside
 from ..agents.base import SUPERVISION, Agent
 from ..agents.registry import resolve, spec_of
 from ..agents.run_config import RunConfig
+from ..tasks.registry import DEFAULT_TASK
 from ..untrusted import NAME
 from . import results
 from .digest import checkpoint_digest
@@ -46,7 +47,7 @@ def _evaluations(agent: Agent, step: int, tasks: tuple[str, ...], seeds: list[in
 def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
                      out: str | os.PathLike = "runs", *, preset: str | None = None,
                      overrides: Mapping[str, Any] | None = None, seed: int = 0,
-                     task: str = "NeedlePick-Standard-v0", trained_steps: int = 0,
+                     task: str = DEFAULT_TASK, trained_steps: int = 0,
                      device: str | None = None, threads: int | None = None) -> Path:
     """Evaluate ``agent`` (built with ``preset`` and ``overrides``, then ``load(checkpoint)``)
     under evaluation ``protocol``; ``seed`` is its training seed (it picks the episodes),
@@ -74,7 +75,7 @@ def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
 
 def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathLike = "runs", *,
                    preset: str | None = None, overrides: Mapping[str, Any] | None = None,
-                   seed: int = 0, task: str = "NeedlePick-Standard-v0", device: str | None = None,
+                   seed: int = 0, task: str = DEFAULT_TASK, device: str | None = None,
                    threads: int | None = None) -> Path:
     """Evaluate training ``protocol``'s marks afterwards: at each mark ``step``, ``agent``
     loaded from ``template.format(step=step)``, on ``task`` with the protocol's seeds. The
@@ -139,7 +140,7 @@ def _policy_origin(policy: Callable) -> dict:
 
 
 def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
-                    task: str = "NeedlePick-Standard-v0", obs_mode: str, h_clutch: int = 0,
+                    task: str = DEFAULT_TASK, obs_mode: str, h_clutch: int = 0,
                     name: str, supervision: str, seed: int = 0,
                     out: str | os.PathLike = "runs") -> Path:
     """Evaluate ``policy`` (``policy(obs) -> int``, observations of ``obs_mode`` with Virtual

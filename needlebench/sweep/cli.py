@@ -55,7 +55,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--grid", help="a TOML file: agents, tasks, seeds, protocol, preset, "
                    "[presets], evaluate (flags given here override it)")
     s.add_argument("--agents", help="comma-separated, e.g. dreamerfd,ppo")
-    s.add_argument("--tasks", help="comma-separated (default NeedlePick-Standard-v0)")
+    s.add_argument("--tasks", help="comma-separated (default NeedlePick-Standard-v1)")
     s.add_argument("--seeds", help="e.g. 0-4, 0,2,5 or 0-2,7 (default 0)")
     s.add_argument("--protocol", help="a training protocol (default quick-train)")
     s.add_argument("--preset", help="every agent's preset, and/or agent=preset pairs: "

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..tasks.registry import DEFAULT_TASK
+
 KEYS = ("agents", "tasks", "seeds", "protocol", "preset", "presets", "evaluate")
 
 
@@ -109,7 +111,7 @@ class Grid:
     """
 
     agents: tuple[str, ...]
-    tasks: tuple[str, ...] = ("NeedlePick-Standard-v0",)
+    tasks: tuple[str, ...] = (DEFAULT_TASK,)
     seeds: tuple[int, ...] = (0,)
     protocol: str = "quick-train"
     preset: str | None = None  # the preset of every agent that has it (None: their default)

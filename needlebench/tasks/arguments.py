@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from . import dsa, fsm
 from .actions import STATE_FIELDS, WORKSPACE_MM
-from .camera import CLIP_MM
+from .camera import MAX_DEPTH_MM
 
 OBS_MODES = ("state", "rgbd", "dsa", "mixed")
 DSA_RENDERERS = ("fast", "exact")
@@ -97,7 +97,7 @@ def observation_space(obs_mode: str, image_size: int) -> spaces.Space:
     return spaces.Dict({
         "rgb": spaces.Box(0, 255, (s, s, 3), np.uint8),
         "depth": spaces.Box(0, 255, (s, s, 1), np.uint8),
-        "depth_mm": spaces.Box(0.0, CLIP_MM[1], (s, s), np.float32),
+        "depth_mm": spaces.Box(0.0, MAX_DEPTH_MM, (s, s), np.float32),
         "segmentation": spaces.Box(0, 3, (s, s), np.uint8),
         **scalars,
     })

@@ -1,11 +1,10 @@
 """The fixed third-person RGB-D camera: rendering, depth linearisation, segmentation labels.
 
-The camera looks at the workspace centre from the −x side, 120 mm away and 55° above the
-plane, with a 45° vertical field of view: image rows run from far (+x) to near (−x),
-columns from +y (left) to −y (right), and the workspace spans about rows 100–425 and
-columns 55–545 of a 600 × 600 frame.
-Depth comes linearised from the z-buffer in millimetres and as uint8 over
-``DEPTH_RANGE_MM`` (near → 0, far → 255).
+The camera (its pose, field of view and depth code are the task version's
+:class:`~needlebench.tasks.versions.CameraSpec`) looks at the workspace centre from the −x
+side: image rows run from far (+x) to near (−x), columns from +y (left) to −y (right).
+Depth comes linearised from the z-buffer in millimetres and as uint8 by the version's code
+(v0: near → 0 over 70–170 mm; v1: near → 255 over a 60 mm range).
 """
 
 from __future__ import annotations
@@ -16,13 +15,10 @@ import numpy as np
 
 from ._pybullet import p
 from .scene import SIM_PER_MM, Scene
+from .versions import V0, CameraSpec
 
-TARGET_MM = (0.0, 0.0, 5.0)
-DISTANCE_MM = 120.0
-YAW_DEG, PITCH_DEG = -90.0, -55.0
-FOV_DEG = 45.0
-CLIP_MM = (30.0, 300.0)  # projection near/far planes
-DEPTH_RANGE_MM = (70.0, 170.0)  # uint8 depth: 0 at 70 mm, 255 at 170 mm (clipped)
+#: The far clipping plane of every version: the bound of the ``depth_mm`` observation.
+MAX_DEPTH_MM = 300.0
 
 #: Segmentation labels (uint8) in ``Frame.segmentation``.
 BACKGROUND, PLANE, NEEDLE, GRIPPER = 0, 1, 2, 3
@@ -35,28 +31,36 @@ class Frame:
     segmentation: np.ndarray  # (H, W) uint8 labels
 
 
-def depth_to_uint8(depth_mm: np.ndarray) -> np.ndarray:
-    near, far = DEPTH_RANGE_MM
-    scaled = (depth_mm - near) * (255.0 / (far - near))
-    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
-
-
 class Camera:
     """Renders a :class:`Scene` at ``size`` × ``size`` pixels with PyBullet's TinyRenderer."""
 
-    def __init__(self, scene: Scene, size: int = 600) -> None:
-        self.scene = scene
+    def __init__(self, scene: Scene, size: int = 600, spec: CameraSpec = V0.camera) -> None:
+        self.scene, self.spec = scene, spec
         self.size = int(size)
         cid = scene.cid
         self.view = p.computeViewMatrixFromYawPitchRoll(
-            cameraTargetPosition=[v * SIM_PER_MM for v in TARGET_MM],
-            distance=DISTANCE_MM * SIM_PER_MM, yaw=YAW_DEG, pitch=PITCH_DEG, roll=0.0,
-            upAxisIndex=2, physicsClientId=cid,
+            cameraTargetPosition=[v * SIM_PER_MM for v in spec.target_mm],
+            distance=spec.distance_mm * SIM_PER_MM, yaw=spec.yaw_deg, pitch=spec.pitch_deg,
+            roll=0.0, upAxisIndex=2, physicsClientId=cid,
         )
-        near, far = (v * SIM_PER_MM for v in CLIP_MM)
+        near, far = (v * SIM_PER_MM for v in spec.clip_mm)
         self.projection = p.computeProjectionMatrixFOV(
-            fov=FOV_DEG, aspect=1.0, nearVal=near, farVal=far, physicsClientId=cid
+            fov=spec.fov_deg, aspect=1.0, nearVal=near, farVal=far, physicsClientId=cid
         )
+
+    def depth_uint8(self, depth_mm: np.ndarray) -> np.ndarray:
+        """Metric depth as the version's uint8 depth image."""
+        return self.spec.depth_to_uint8(depth_mm)
+
+    def project(self, points_mm: np.ndarray) -> np.ndarray:
+        """World points (mm, ``(N, 3)``) to normalised image coordinates ``(N, 2)``: u along
+        columns, v along rows, both 0..1 over the full view."""
+        pts = np.c_[np.asarray(points_mm, float) * SIM_PER_MM, np.ones(len(points_mm))]
+        view = np.asarray(self.view).reshape(4, 4).T
+        proj = np.asarray(self.projection).reshape(4, 4).T
+        clip = pts @ (proj @ view).T
+        ndc = clip[:, :2] / clip[:, 3:4]
+        return np.c_[(ndc[:, 0] + 1) / 2, (1 - ndc[:, 1]) / 2]
 
     def render(self, segmentation: bool = True, size: int | None = None,
                box: tuple[float, float, float, float] | None = None) -> Frame:
@@ -75,7 +79,7 @@ class Camera:
             renderer=p.ER_TINY_RENDERER, physicsClientId=scene.cid,
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[..., :3]
-        near, far = CLIP_MM
+        near, far = self.spec.clip_mm
         z = np.asarray(zbuf, dtype=np.float32).reshape(size, size)
         depth = far * near / (far - (far - near) * z)
         labels = np.zeros((size, size), dtype=np.uint8)

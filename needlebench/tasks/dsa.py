@@ -145,10 +145,8 @@ class FastSpotlight:
         self.full_size, self.probe_size = full_size, probe_size
 
     def _view(self, noise, size: int, box: Box | None = None):
-        from .camera import depth_to_uint8
-
         frame: Frame = self.camera.render(self.mask_source == "sim", size=size, box=box)
-        depth = noise(depth_to_uint8(frame.depth_mm))
+        depth = noise(self.camera.depth_uint8(frame.depth_mm))
         needle, gripper = masks(frame.rgb, frame.segmentation, self.mask_source)
         return np.where(needle, depth, 0), np.where(gripper, depth, 0), needle
 

@@ -25,10 +25,11 @@ from .arguments import (
     observation_space,
     reset_poses,
 )
-from .camera import Camera, depth_to_uint8
+from .camera import Camera
 from .needle_spec import make_needle
 from .needles import Needle, sample_needle
 from .scene import PLANE_HALF_MM, Scene
+from .versions import get_version
 
 NEEDLE_REGION_MM = np.array([[-8.0, 8.0], [-12.0, 12.0]])
 START_HEIGHT_MM = (10.0, 10.4)
@@ -57,8 +58,9 @@ class NeedlePickEnv(gym.Env):
     By ``obs_mode``:
 
     - ``"state"``: ``Box((17,), float32)``, privileged; fields and bounds in :data:`STATE_FIELDS`.
-    - ``"rgbd"``: ``Dict`` with ``rgb`` ``(S, S, 3)`` uint8, ``depth`` ``(S, S, 1)`` uint8 over
-      :data:`~needlebench.tasks.camera.DEPTH_RANGE_MM` (depth noise applies here), ``depth_mm``
+    - ``"rgbd"``: ``Dict`` with ``rgb`` ``(S, S, 3)`` uint8, ``depth`` ``(S, S, 1)`` uint8 by
+      the version's depth code (:class:`~needlebench.tasks.versions.CameraSpec`; depth noise
+      applies here), ``depth_mm``
       ``(S, S)`` float32 (noise-free metric depth), ``segmentation`` ``(S, S)`` uint8 labels
       (0 background, 1 plane, 2 needle, 3 gripper), ``gripper_state`` ``Discrete(2)`` (1 = jaw
       closed) and ``fsm_state`` ``Discrete(4)``; ``S`` is ``image_size``.
@@ -102,9 +104,15 @@ class NeedlePickEnv(gym.Env):
     - ``dsa_renderer``: ``"fast"`` (off-axis zoom render at 64 × 64) or ``"exact"`` (segment and
       crop the full frame; for ``"mixed"``, area-resize it); ``zoom_margin`` (0.3, in [0, 5])
       and ``mask_source`` (``"color"`` or ``"sim"``) as in the paper.
+    - ``version``: the scene's look, ``0`` or ``1`` (:mod:`~needlebench.tasks.versions`); the
+      ``-v1`` ids pass ``version=1``.
 
     ## Version History
 
+    - v1: the gripper as the authors' camera sees it: jaws and wrist drawn at the dVRK tool's
+      size, the shaft out of the gripper's masks, a closer and steeper camera, depth near =
+      bright at 4.25 levels per mm (``docs/fidelity.md``). Physics, actions, rewards and the
+      ``state`` observation are v0's.
     - v0: initial release. Since: ``step`` refuses the internal idle action 9 and steps after
       the end; the ids carry no ``TimeLimit``; an episode no longer depends on the ones before
       it in the same env (it used to, slightly, after grasps and pushes).
@@ -123,7 +131,9 @@ class NeedlePickEnv(gym.Env):
         dsa_renderer: str = "fast",
         zoom_margin: float = dsa.ZOOM_MARGIN,
         mask_source: str = "color",
+        version: int = 0,
     ) -> None:
+        self.version = get_version(version)
         check_arguments(obs_mode, depth_noise, image_size, render_mode, horizon, dsa_renderer,
                         zoom_margin, mask_source)
         self._random_needle = isinstance(needle, str) and needle == "random"
@@ -137,8 +147,8 @@ class NeedlePickEnv(gym.Env):
 
         self.action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = observation_space(obs_mode, self.image_size)
-        self.scene = Scene()
-        self.camera = Camera(self.scene, self.image_size)
+        self.scene = Scene(self.version.gripper)
+        self.camera = Camera(self.scene, self.image_size, self.version.camera)
         self.spotlight = dsa.FastSpotlight(self.camera, zoom_margin, mask_source)
         self._t = 0
         self._needle_z0 = 0.0
@@ -263,10 +273,10 @@ class NeedlePickEnv(gym.Env):
             return self.spotlight(self._noisy, jaw, state)
         if mode == "mixed" and fast:
             frame = self.camera.render(segmentation=False, size=dsa.OUT)
-            return {"image": dsa.mixed_image(frame.rgb, self._noisy(depth_to_uint8(frame.depth_mm))),
+            return {"image": dsa.mixed_image(frame.rgb, self._noisy(self.camera.depth_uint8(frame.depth_mm))),
                     **scalars}
         frame = self.camera.render(segmentation=mode == "rgbd" or self.mask_source == "sim")
-        depth = self._noisy(depth_to_uint8(frame.depth_mm))
+        depth = self._noisy(self.camera.depth_uint8(frame.depth_mm))
         if mode == "dsa":
             return dsa.dsa_exact(frame.rgb, depth, frame.segmentation, jaw, state,
                                  self.zoom_margin, self.mask_source)

@@ -8,7 +8,9 @@ so several scenes live side by side in one process.
 Gripper: a two-jaw tool tip resembling a dVRK PSM. Its pose (tip position and yaw about the
 vertical) is kinematic; the two jaws are position-controlled revolute joints, each 10 mm long,
 opening to 45° in all. The *tip* is the point between the jaw tips; the jaws open along the
-gripper's local x axis.
+gripper's local x axis. Its collision shapes are the same in every task version; how it is
+drawn is the version's :class:`~needlebench.tasks.versions.GripperLook` (v1 draws the shaft as
+a separate visual body, ``Scene.shaft``, outside the gripper's colour and label).
 
 Grasping: when the jaw is commanded closed and both jaws touch the needle, the needle is
 attached with a fixed constraint; opening the jaw releases it. The jaws do not collide with the
@@ -22,6 +24,7 @@ import numpy as np
 from ._pybullet import p
 from .actions import JAW_LENGTH_MM, JAW_OPEN_RAD
 from .needles import Needle
+from .versions import SHAFT_GREY, V0, GripperLook
 
 SIM_PER_MM = 0.1  # simulator units per millimetre
 TIME_STEP = 1.0 / 240.0
@@ -47,7 +50,8 @@ def yaw_quat(yaw: float) -> tuple[float, float, float, float]:
 class Scene:
     """A plane, a gripper and (after :meth:`place_needle`) a needle in one physics client."""
 
-    def __init__(self) -> None:
+    def __init__(self, look: GripperLook = V0.gripper) -> None:
+        self.look = look
         self.cid = p.connect(p.DIRECT)
         self._build()
 
@@ -79,6 +83,7 @@ class Scene:
         self._plane_z = -half[2]
         p.changeDynamics(self.plane, -1, lateralFriction=0.8, physicsClientId=cid)
         self.gripper = self._build_gripper()
+        self.shaft = None if self.look.shaft_in_mask else self._build_shaft()
         self.jaws = (0, 1)
         for link in (-1, *self.jaws):
             p.setCollisionFilterPair(self.gripper, self.plane, link, -1, 0, physicsClientId=cid)
@@ -92,20 +97,27 @@ class Scene:
     # ------------------------------------------------------------ construction
 
     def _build_gripper(self) -> int:
-        cid = self.cid
+        cid, look = self.cid, self.look
         jaw_half = _s([_JAW_THICK / 2, _JAW_DEPTH / 2, JAW_LENGTH_MM / 2])
         wrist_half = _s([2.0, 1.5, 2.0])
         hinge_z = _s(JAW_LENGTH_MM)
         wrist_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=wrist_half, physicsClientId=cid)
+        # The wrist is drawn from the hinge up (the collision box's bottom face).
+        wrist_vis = _s(look.wrist_mm) / 2
+        wrist_at = [0, 0, wrist_vis[2] - wrist_half[2]]
+        shapes, halves, radii, lengths = [p.GEOM_BOX], [wrist_vis], [0], [0]
+        frames = [wrist_at]
+        if look.shaft_in_mask:
+            shapes, halves = shapes + [p.GEOM_CYLINDER], halves + [[0, 0, 0]]
+            radii, lengths = radii + [_s(look.shaft_radius_mm)], lengths + [_s(look.shaft_length_mm)]
+            frames.append(list(_s([0, 0, look.shaft_length_mm / 2]) + [0, 0, wrist_at[2] + wrist_vis[2]]))
         base_vis = p.createVisualShapeArray(
-            shapeTypes=[p.GEOM_BOX, p.GEOM_CYLINDER],
-            halfExtents=[wrist_half, [0, 0, 0]],
-            radii=[0, _s(2.0)],
-            lengths=[0, _s(30.0)],
-            rgbaColors=[BLUE, BLUE],
-            visualFramePositions=[[0, 0, 0], list(_s([0, 0, 15.0]) + [0, 0, wrist_half[2]])],
-            physicsClientId=cid,
+            shapeTypes=shapes, halfExtents=halves, radii=radii, lengths=lengths,
+            rgbaColors=[BLUE] * len(shapes), visualFramePositions=frames, physicsClientId=cid,
         )
+        # A jaw is drawn from its tip up (past the hinge, into the wrist, when it is longer
+        # than the collision jaw), its inner face on the closing plane as the collision box's.
+        jaw_vis_half = _s(look.jaw_mm) / 2
         jaw_col, jaw_vis = [], []
         for side in (1, -1):
             # Jaw box hangs below its hinge, offset to its side of the closing plane.
@@ -113,9 +125,10 @@ class Scene:
             jaw_col.append(p.createCollisionShape(
                 p.GEOM_BOX, halfExtents=jaw_half, collisionFramePosition=frame, physicsClientId=cid
             ))
+            vis_frame = [side * jaw_vis_half[0], 0, jaw_vis_half[2] - 2 * jaw_half[2]]
             jaw_vis.append(p.createVisualShape(
-                p.GEOM_BOX, halfExtents=jaw_half, visualFramePosition=frame, rgbaColor=BLUE,
-                physicsClientId=cid,
+                p.GEOM_BOX, halfExtents=jaw_vis_half, visualFramePosition=vis_frame,
+                rgbaColor=BLUE, physicsClientId=cid,
             ))
         body = p.createMultiBody(
             baseMass=0,
@@ -138,7 +151,18 @@ class Scene:
         for j in (0, 1):
             p.changeDynamics(body, j, lateralFriction=1.5, physicsClientId=cid)
         self._wrist_above_tip = hinge_z + wrist_half[2]
+        # The shaft body's centre above the gripper's base (the top of the drawn wrist, then
+        # half the shaft).
+        self._shaft_above_base = wrist_at[2] + wrist_vis[2] + _s(look.shaft_length_mm / 2)
         return body
+
+    def _build_shaft(self) -> int:
+        """The shaft alone, drawn without collision in :data:`SHAFT_GREY`."""
+        cid, look = self.cid, self.look
+        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=_s(look.shaft_radius_mm),
+                                  length=_s(look.shaft_length_mm), rgbaColor=SHAFT_GREY,
+                                  physicsClientId=cid)
+        return p.createMultiBody(0, -1, vis, basePosition=[0, 0, 0], physicsClientId=cid)
 
     def _needle_shapes(self, needle: Needle) -> tuple[int, int]:
         cid = self.cid
@@ -208,6 +232,9 @@ class Scene:
     def _set_base(self, tip: np.ndarray, yaw: float) -> None:
         pos = _s(tip) + [0, 0, self._wrist_above_tip]
         p.resetBasePositionAndOrientation(self.gripper, pos, yaw_quat(yaw), physicsClientId=self.cid)
+        if self.shaft is not None:
+            p.resetBasePositionAndOrientation(self.shaft, pos + [0, 0, self._shaft_above_base],
+                                              yaw_quat(yaw), physicsClientId=self.cid)
 
     def _drive_jaws(self) -> None:
         target = 0.0 if self.jaw_closed else JAW_OPEN_RAD
