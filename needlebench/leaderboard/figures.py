@@ -78,13 +78,14 @@ def curve_figure(rows: Groups, protocol: str, task: str) -> bytes:
 def bar_figure(records: list[Record], protocol: str, labels: list[str],
                paper: dict[str, float]) -> bytes:
     """Success per evaluation task and agent with 95% intervals; the paper's values hatched."""
-    tasks = PROTOCOLS[protocol].eval_tasks
+    tasks = PROTOCOLS[protocol].eval_tasks  # the paper's values are keyed by these
     rows = groups(records, protocol)
     fig, ax = _new_figure(8.0, 4.0)
     width = 0.8 / (len(rows) + 1)
     x = np.arange(len(tasks))
     for i, (key, runs) in enumerate(rows.items()):
-        ests = [eval_estimate([evaluation_of(r, t) for r in runs]) for t in tasks]
+        ests = [eval_estimate([evaluation_of(r, t) for r in runs])
+                for t in PROTOCOLS[protocol].tasks_for(key.task)]
         value = np.array([e.value for e in ests])
         err = np.array([[e.value - e.low, e.high - e.value] for e in ests]).T
         ax.bar(x + i * width, value, width, yerr=err, capsize=2, color=f"C{i % 10}",

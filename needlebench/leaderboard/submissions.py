@@ -17,6 +17,7 @@ from typing import NamedTuple
 from ..agents.outside import outside_origin
 from ..atomic import write_atomic
 from ..protocols.supervision import LABELS, supervision
+from ..tasks.registry import version_of
 from .checks import check_bytes, episodes_key, read_capped
 from .verified import attach
 
@@ -53,12 +54,13 @@ class RowKey(NamedTuple):
         """The preset and overrides as the row's label shows them: ``small; batch=16``."""
         return f"{self.preset}; {self.overrides}" if self.overrides else self.preset
 
-    def order(self) -> tuple[int, str, str, str, str, str, str]:
-        """Supervision in :data:`~needlebench.protocols.supervision.LABELS` order (unknown
-        last), then protocol, task, agent, preset and overrides."""
+    def order(self) -> tuple[int, int, str, str, str, str, str, str]:
+        """Newest task version first (v1's rows, then v0's, never mixed), then supervision in
+        :data:`~needlebench.protocols.supervision.LABELS` order (unknown last), protocol, task,
+        agent, preset and overrides."""
         rank = LABELS.index(self.supervision) if self.supervision in LABELS else len(LABELS)
-        return (rank, self.protocol, self.task, self.agent, self.preset, self.overrides,
-                self.origin)
+        return (-version_of(self.task), rank, self.protocol, self.task, self.agent,
+                self.preset, self.overrides, self.origin)
 
 
 @dataclass(frozen=True)

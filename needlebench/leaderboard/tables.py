@@ -105,19 +105,20 @@ def training_table(records: list[Record]) -> Table:
 def eval_table(records: list[Record], protocol: str, title: str, labels: list[str],
                paper: dict[str, float]) -> Table:
     """Per agent and preset: success on each of an evaluation protocol's tasks, and overall."""
-    tasks = PROTOCOLS[protocol].eval_tasks
+    spec = PROTOCOLS[protocol]
     rows_of = groups(records, protocol)
     rows = []
     for key, runs in rows_of.items():
+        tasks = spec.tasks_for(key.task)  # the columns in the row's task version
         cells = [eval_estimate([evaluation_of(r, t) for r in runs]).cell() for t in tasks]
         ref = reference(rows_of, protocol, key.task)
         rows.append((_name_cells(key) + [Cell(key.task), Cell(str(len(runs)), len(runs))]
                      + cells + [estimate(task_matrix(runs, tasks)).cell(), improvement(
-                         runs, ref, lambda rs: task_matrix(rs, tasks)), replay_cell(runs)],
+                         runs, ref, lambda rs, tasks=tasks: task_matrix(rs, tasks)), replay_cell(runs)],
                      False))
     rows.append((_paper_cells("DreamerfD") + [Cell(TRANSFER_TASKS[0]), Cell("paper")]
                  + [Cell(f"{paper[t]:.2f}", paper[t]) if t in paper else Cell("—")
-                    for t in tasks] + [Cell("—")] * 3, True))
+                    for t in spec.eval_tasks] + [Cell("—")] * 3, True))
     return Table(title, [*NAME_HEADERS, "trained on", "seeds", *labels,
                          "IQM over all", f"P(> {REFERENCE})", REPLAY_HEADER], rows)
 

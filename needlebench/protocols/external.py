@@ -64,7 +64,7 @@ def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
     loaded = checked_load(spec_of(run).build(run), directory)
     digest = checkpoint_digest(directory)
     seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
-    evaluations = _evaluations(loaded, trained_steps, spec.eval_tasks, seeds)
+    evaluations = _evaluations(loaded, trained_steps, spec.tasks_for(task), seeds)
     data = results.build(spec.id, task, _agent_record(run, loaded, trained_steps,
                                                       env["git"]["commit"]),
                          seed, seeds, evaluations, time.perf_counter() - t0, env, digest)
@@ -167,7 +167,7 @@ def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
     out = check_out_dir(out)
     agent = PolicyAgent(policy, name, obs_mode, h_clutch, supervision)
     seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
-    evaluations = _evaluations(agent, 0, spec.eval_tasks, seeds)
+    evaluations = _evaluations(agent, 0, spec.tasks_for(task), seeds)
     record = {"name": name, "preset": "default", "config_hash": RunConfig(name).config_hash,
               "config": {}, "overrides": {}, "supervision": supervision, "trained_steps": 0,
               "origin": _policy_origin(policy)}

@@ -143,7 +143,7 @@ def problems(data: Any) -> list[str]:
 
 
 def _problems(data: Any) -> list[str]:
-    from ..tasks.registry import TASKS
+    from ..tasks.registry import DEFAULT_TASK, TASKS
 
     if not isinstance(data, dict):
         return [f"a results file is a JSON object, got {type(data).__name__}"]
@@ -198,8 +198,9 @@ def _problems(data: Any) -> list[str]:
                              f"{spec.id!r} (every {spec.eval_every} up to {spec.train_steps})")
             if any(ev["task"] != task for ev in evals):
                 found.append(f"a training protocol evaluates on its task {task!r} only")
-        elif sorted(ev["task"] for ev in evals) != sorted(spec.eval_tasks):
-            found.append(f"protocol {spec.id!r} evaluates on {list(spec.eval_tasks)}, "
+        elif sorted(ev["task"] for ev in evals) != sorted(
+                wanted := spec.tasks_for(task if task in TASKS else DEFAULT_TASK)):
+            found.append(f"protocol {spec.id!r} evaluates on {list(wanted)}, "
                          f"the file has {_cut(str([ev['task'] for ev in evals]))}")
         if any(ev["n_episodes"] != spec.eval_episodes for ev in evals):
             found.append(f"protocol {spec.id!r} needs {spec.eval_episodes} episodes per evaluation")

@@ -279,7 +279,6 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
         raise ValueError(f"protocol {spec.id!r} trains; evaluate with one of "
                          + ", ".join(p.id for p in PROTOCOLS.values() if not p.trains))
     check_device(device)
-    workers = check_workers(workers, spec.eval_episodes * len(spec.eval_tasks))
     checkpoint = Path(checkpoint)
     trained = read_run_record(checkpoint)["step"]
     digest = checkpoint_digest(checkpoint)  # of what is loaded next
@@ -288,11 +287,13 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
         _set_threads(threads)
     run, agent = restore(checkpoint, device=device, trust_code=trust_code)
     seed, train_task = run.seed, run.task
+    tasks = spec.tasks_for(train_task)
+    workers = check_workers(workers, spec.eval_episodes * len(tasks))
     seeds = spec.eval_seeds(seed)
     t0 = time.perf_counter()
-    episodes = [(task, s) for task in spec.eval_tasks for s in seeds]
+    episodes = [(task, s) for task in tasks for s in seeds]
     records = by_task(episodes, play(agent, checkpoint, episodes, workers, device, threads))
-    evaluations = [results.evaluation(trained, task, records[task]) for task in spec.eval_tasks]
+    evaluations = [results.evaluation(trained, task, records[task]) for task in tasks]
     env = environment()
     record = _agent_record(run, agent, trained, env["git"]["commit"])
     data = results.build(spec.id, train_task, record, seed, seeds, evaluations,

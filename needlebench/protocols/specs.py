@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from ..seeds import eval_seeds
-from ..tasks.registry import HELDOUT_TASKS
+from ..tasks.registry import HELDOUT_TASKS, version_of, versioned
 
 TRANSFER_TASKS = tuple(f"NeedlePick-{n}-v0" for n in
                        ("Standard", "Small", "Large", "Irregular1", "Irregular2"))
@@ -22,7 +22,7 @@ class Protocol:
     eval_every: int  # evaluate after every this many env steps (training protocols)
     eval_episodes: int
     demo_steps: int = 0  # demonstration steps prefilled for agents that use demos
-    eval_tasks: tuple[str, ...] = ()  # evaluation-only protocols: these tasks; else the train task
+    eval_tasks: tuple[str, ...] = ()  # evaluation-only protocols: these tasks (as -v0 ids; tasks_for)
     preset: str | None = None  # the agent preset run by default, by agents that have one
 
     @property
@@ -32,6 +32,11 @@ class Protocol:
     def eval_steps(self) -> list[int]:
         """The env steps at which a training protocol evaluates."""
         return list(range(self.eval_every, self.train_steps + 1, self.eval_every))
+
+    def tasks_for(self, task: str) -> tuple[str, ...]:
+        """An evaluation-only protocol's tasks in the version of ``task`` (the training task):
+        a checkpoint trained on a ``-v1`` task is evaluated on ``-v1`` tasks."""
+        return tuple(versioned(t, version_of(task)) for t in self.eval_tasks)
 
     def eval_seeds(self, train_seed: int) -> list[int]:
         """The same evaluation episodes at every mark, distinct per training seed."""
