@@ -46,8 +46,9 @@ def test_mixed_space_and_channels(renderer):
     env.close()
 
 
-def test_color_masks_match_simulator_segmentation():
-    env = NeedlePickEnv(obs_mode="rgbd")
+@pytest.mark.parametrize("version", [0, 1])
+def test_color_masks_match_simulator_segmentation(version):
+    env = NeedlePickEnv(obs_mode="rgbd", version=version)
     ious = []
     for seed in range(5):
         obs, _ = env.reset(seed=seed)
@@ -87,8 +88,9 @@ def test_box_sits_on_the_needle_of_a_constructed_scene():
     env.close()
 
 
-def test_fast_and_exact_agree_over_50_states():
-    env = NeedlePickEnv(obs_mode="dsa")
+@pytest.mark.parametrize("version", [0, 1])
+def test_fast_and_exact_agree_over_50_states(version):
+    env = NeedlePickEnv(obs_mode="dsa", version=version)
     agent = ScriptedAgent(env)
     ious, mad = [[], [], []], []
     for seed in range(50):

@@ -81,7 +81,7 @@ V0 = TaskVersion(
 V1 = TaskVersion(
     1,
     CameraSpec(target_mm=(0.0, -10.0, 0.0), distance_mm=83.5, yaw_deg=180.0, pitch_deg=-22.9,
-               fov_deg=53.0, clip_mm=(20.0, 300.0), depth_range_mm=(43.0, 103.0),
+               fov_deg=55.0, clip_mm=(20.0, 300.0), depth_range_mm=(43.0, 103.0),
                near_bright=True),
     GripperLook(jaw_mm=(2.0, 4.8, 12.2), wrist_mm=(8.0, 6.3, 13.0), shaft_radius_mm=4.23,
                 shaft_length_mm=30.0, shaft_in_mask=False),
