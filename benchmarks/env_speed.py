@@ -2,7 +2,10 @@
 spotlight beside its paper-exact path (one process, one after the other: their ratio holds on
 a noisy machine).
 
-    python benchmarks/env_speed.py [--steps N]
+    python benchmarks/env_speed.py [--steps N] [--versions 0,1]
+
+With several task versions, each case runs in each version in turn and the last column is
+the newest version's steps/s over the oldest's.
 
 Random actions; an episode that ends is reset (its reset time is counted in the steps/s).
 Pinned to one CPU core so the numbers compare across machines with more cores.
@@ -29,7 +32,7 @@ CASES = [
 ]
 
 
-def measure(kwargs: dict, steps: int, task: str = "NeedlePick-Standard-v0") -> tuple[float, float]:
+def measure(kwargs: dict, steps: int, task: str) -> tuple[float, float]:
     env = gym.make(task, **kwargs)
     rng = np.random.default_rng(0)
     env.reset(seed=0)
@@ -51,15 +54,24 @@ def measure(kwargs: dict, steps: int, task: str = "NeedlePick-Standard-v0") -> t
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=5000, help="state-mode steps (others scaled)")
+    parser.add_argument("--versions", default="1", help="task versions, comma-separated")
     args = parser.parse_args()
+    versions = [int(v) for v in args.versions.split(",")]
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    print(f"{'obs_mode':14s} {'steps/s':>9s} {'reset ms':>9s}")
+    head = "".join(f" {'steps/s v' + str(v):>12s} {'reset ms':>9s}" for v in versions)
+    print(f"{'obs_mode':14s}{head}" + (f" {'ratio':>6s}" if len(versions) > 1 else ""))
     results = {}
     for name, kwargs, frac in CASES:
-        sps, reset = measure(kwargs, max(20, int(args.steps * frac)))
-        results[name] = sps
-        print(f"{name:14s} {sps:9.0f} {reset:9.2f}")
+        cells, speeds = "", []
+        for v in versions:
+            sps, reset = measure(kwargs, max(20, int(args.steps * frac)),
+                                 f"NeedlePick-Standard-v{v}")
+            speeds.append(sps)
+            cells += f" {sps:12.0f} {reset:9.2f}"
+        results[name] = speeds[-1]
+        ratio = f" {speeds[-1] / speeds[0]:6.2f}" if len(versions) > 1 else ""
+        print(f"{name:14s}{cells}{ratio}", flush=True)
     print(f"ratio state / rgbd 600x600: {results['state'] / results['rgbd 600x600']:.0f}x")
     print(f"ratio dsa / dsa exact: {results['dsa'] / results['dsa exact']:.1f}x")
 

@@ -35,7 +35,7 @@ from needlebench.leaderboard.tables import Table, eval_table, markdown, training
 from needlebench.protocols.runner import run_name
 from needlebench.protocols.specs import PROTOCOLS
 from needlebench.tasks import heldout, needles
-from needlebench.tasks.registry import TASKS
+from needlebench.tasks.registry import TASKS, version_of
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -151,7 +151,8 @@ def family_title(needle: str) -> str:
 
 
 def task_page(needle: str, ids: list[str]) -> str:
-    main = next(t for t in ids if t != "NeedlePick-v0" and not TASKS[t].get("depth_noise"))
+    main = next(t for t in reversed(ids)  # the newest version's noise-free id
+                if not t.startswith("NeedlePick-v") and not TASKS[t].get("depth_noise"))
     rows = [[f"`{t}`", code(TASKS[t]["needle"]), TASKS[t].get("depth_noise", 0.0)] for t in ids]
     spaces = [[f"`{m}`", space_text(m)] for m in ("state", "rgbd", "dsa", "mixed")]
     held = needle.startswith("heldout-")
@@ -166,7 +167,7 @@ def task_page(needle: str, ids: list[str]) -> str:
         "import needlebench  # registers the ids",
         "",
         f'env = gym.make("{main}", obs_mode="dsa", horizon=100)',
-        f'env = gym.make("NeedlePick-v0", needle="{needle}", depth_noise=0.1)  # the same needle',
+        f'env = gym.make("NeedlePick-v1", needle="{needle}", depth_noise=0.1)  # the same needle',
         "```", "",
         "## Pictures", "",
         f"The scripted demonstrator's episode on `{main}`, seed 0, four key frames "
@@ -335,23 +336,25 @@ def agent_page(name: str, spec) -> str:
 
 
 def agents_index() -> str:
-    """Per agent: its quick-train rows on the standard needle (final success as the
-    leaderboard's training table computes it, and the runs' wall time from their files)."""
-    final: dict[str, list[str]] = {}
+    """Per agent and task version: its quick-train rows on the standard needle (final success
+    as the leaderboard's training table computes it, and the runs' wall time from their files)."""
+    final: dict[tuple[str, str], list[str]] = {}
     for key, runs in groups(records, "quick-train").items():
-        if key.task != "NeedlePick-Standard-v0":
+        if not key.task.startswith("NeedlePick-Standard-v"):
             continue
         wall = [r.data["wall_time_s"] / 60 for r in runs if r.data.get("wall_time_s")]
         span = f"{min(wall):.1f}" if f"{min(wall):.1f}" == f"{max(wall):.1f}" else \
             f"{min(wall):.1f}–{max(wall):.1f}"
         score = eval_estimate([r.data["evaluations"][-1] for r in runs]).text()
-        final.setdefault(key.agent, []).append(f"{score} (`{key.variant}`; {span} min a run)")
+        final.setdefault((key.agent, f"v{version_of(key.task)}"), []).append(
+            f"{score} (`{key.variant}`; {span} min a run)")
     rows = [[f"[`{n}`]({n}.md)", f"`{s.supervision({})}`", s.family,
-             ", ".join(f"`{p}`" for p in s.presets) or "—",
-             "<br>".join(final.get(n, [])) or "—"] for n, s in registry.AGENTS.items()]
+             ", ".join(f"`{p}`" for p in s.presets) or "—"]
+            + ["<br>".join(final.get((n, v), [])) or "—" for v in ("v1", "v0")]
+            for n, s in registry.AGENTS.items()]
     return md_table(["agent", "supervision", "family", "presets",
-                     "quick-train final success, standard needle (preset; training wall time)"],
-                    rows)
+                     "quick-train final success, `NeedlePick-Standard-v1` (preset; training "
+                     "wall time)", "the same on `-v0`"], rows)
 
 
 # ---- protocols and results -----------------------------------------------------------------
@@ -363,7 +366,9 @@ def protocols_table() -> str:
         rows.append([f"`{p.id}`", p.description, f"{p.train_steps:,}" if p.trains else "—",
                      f"{p.eval_every:,}" if p.trains else "—", p.eval_episodes,
                      f"{p.demo_steps:,}" if p.demo_steps else "—",
-                     ", ".join(f"`{t}`" for t in p.eval_tasks) or "the training task",
+                     ", ".join(f"`{t.removesuffix('-v0')}`" for t in p.eval_tasks)
+                     + " (in the training task's version)" if p.eval_tasks
+                     else "the training task",
                      f"`{p.preset}`" if p.preset else "—"])
     return md_table(["protocol", "what", "train steps", "evaluate every", "episodes",
                      "demo steps", "evaluated on", "preset"], rows)
@@ -446,6 +451,7 @@ for page in sorted(DOCS.rglob("*.md")):
 SUMMARY = ["* [Home](index.md)",
            "* Tasks", "    * [Overview](tasks/index.md)",
            *[f"    * [{family_title(n)}](tasks/{n}.md)" for n in FAMILIES],
+           "    * [v1 against v0 and the authors' scene](fidelity.md)",
            "* [Observations](observations.md)",
            "* Agents", "    * [Overview](agents/index.md)",
            *[f"    * [{n}](agents/{n}.md)" for n in registry.AGENTS],

@@ -4,10 +4,12 @@
     PYTHONPATH=. python docs/render_images.py --only dsa  # the pipeline pictures only
 
 Writes ``docs/images/tasks/<needle>-camera.png`` and ``<needle>-dsa.png`` (the scripted
-demonstrator's episode, seed 0, four key frames: ``needlebench.render.render_episode``) and
-``docs/images/dsa/*.png`` (one frame of the standard needle, step by step through
-``needlebench.tasks.dsa``). The images are committed; ``docs/gen_pages.py`` links them and the
-build fails (``mkdocs build --strict``) when a needle family has none.
+demonstrator's episode on the newest version's task, seed 0, four key frames:
+``needlebench.render.render_episode``), ``docs/images/dsa/*.png`` (one frame of the standard
+needle, step by step through ``needlebench.tasks.dsa``) and ``docs/images/fidelity.png`` (v0
+beside v1 at three resets: camera, DSA channels 0, 1 and 2). The images are committed;
+``docs/gen_pages.py`` links them and the build fails (``mkdocs build --strict``) when a needle
+family has none.
 """
 
 from __future__ import annotations
@@ -24,12 +26,15 @@ SIZE = 160  # pixels per panel: small files
 
 
 def family_tasks() -> dict[str, str]:
-    """needle -> the first noise-free task id that uses it (the families' pages)."""
-    from needlebench.tasks.registry import TASKS
+    """needle -> its noise-free task id in the newest version (the families' pages)."""
+    from needlebench.tasks.registry import TASKS, version_of
+    from needlebench.tasks.versions import VERSIONS
 
+    newest = max(VERSIONS)
     out: dict[str, str] = {}
     for task, kwargs in TASKS.items():
-        if task != "NeedlePick-v0" and not kwargs.get("depth_noise"):
+        if (not task.startswith("NeedlePick-v") and not kwargs.get("depth_noise")
+                and version_of(task) == newest):
             out.setdefault(kwargs["needle"], task)
     return out
 
@@ -54,7 +59,29 @@ def _save(array: np.ndarray, name: str) -> None:
     img.save(IMAGES / "dsa" / name, optimize=True)
 
 
-def pipeline(task: str = "NeedlePick-Standard-v0", seed: int = 0, steps: int = 8) -> None:
+def fidelity(seeds: tuple[int, ...] = (0, 1, 2)) -> None:
+    """v0 (top) and v1 (bottom) at the same resets: the camera, then DSA channels 0, 1, 2."""
+    import gymnasium as gym
+
+    import needlebench  # noqa: F401  (registers the tasks)
+
+    rows = []
+    for version in (0, 1):
+        env = gym.make(f"NeedlePick-Standard-v{version}", obs_mode="dsa",
+                       render_mode="rgb_array")
+        for seed in seeds:
+            obs, _ = env.reset(seed=seed)
+            panels = [np.asarray(Image.fromarray(env.render()).resize((SIZE, SIZE),
+                                                                      Image.BILINEAR))]
+            panels += [np.repeat(np.asarray(Image.fromarray(obs[..., c]).resize(
+                (SIZE, SIZE), Image.NEAREST))[..., None], 3, axis=-1) for c in range(3)]
+            rows.append(np.concatenate(panels, axis=1))
+        env.close()
+    Image.fromarray(np.concatenate(rows, axis=0)).save(IMAGES / "fidelity.png", optimize=True)
+    print(f"v0 and v1 at seeds {seeds} -> {IMAGES / 'fidelity.png'}")
+
+
+def pipeline(task: str = "NeedlePick-Standard-v1", seed: int = 0, steps: int = 8) -> None:
     """One frame, picture by picture through DSA (``dsa.dsa_exact``'s steps) and the mixed
     image; the scripted demonstrator first moves ``steps`` steps so the gripper is near."""
     import gymnasium as gym
@@ -94,8 +121,10 @@ def pipeline(task: str = "NeedlePick-Standard-v0", seed: int = 0, steps: int = 8
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", choices=["tasks", "dsa"], default=None)
+    parser.add_argument("--only", choices=["tasks", "dsa", "fidelity"], default=None)
     args = parser.parse_args()
+    if args.only in (None, "fidelity"):
+        fidelity()
     if args.only in (None, "dsa"):
         pipeline()
     if args.only in (None, "tasks"):

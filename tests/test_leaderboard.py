@@ -14,7 +14,9 @@ import pytest
 
 from needlebench.leaderboard import browser, checks, figures, pages, stats, tables
 from needlebench.leaderboard import submissions as subs
+from needlebench.leaderboard.cells import eval_estimate
 from needlebench.leaderboard.cli import add_subcommands
+from needlebench.leaderboard.tables import md_escape
 from needlebench.protocols import results
 from needlebench.protocols.specs import PROTOCOLS
 
@@ -42,7 +44,7 @@ def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 
     spec = PROTOCOLS[protocol]
     seeds = spec.eval_seeds(seed)
     marks = ([(s, task) for s in spec.eval_steps()] if spec.trains
-             else [(0, t) for t in spec.eval_tasks])
+             else [(0, t) for t in spec.tasks_for(task)])
     evaluations = []
     for i, (step, t) in enumerate(marks):
         frac = (i + 1) / len(marks) if spec.trains else 1 - 0.1 * i
@@ -303,6 +305,35 @@ def test_tables_mark_seeds_paper_and_reference(full):
 
 def _cells(row: str) -> list[str]:
     return [c.strip() for c in row.strip("|").split(" | ")]
+
+
+def test_training_rows_show_the_100_episode_standard_column_and_v1_first(tmp_path):
+    """A row's few-episode final beside its checkpoints' 100 paper-transfer episodes on the
+    standard needle (matched by agent, config, task, seed and steps); v1 rows come first."""
+    runs = []
+    for s in (0, 1):
+        for protocol, level in (("quick-train", 0.9), ("paper-transfer", 0.6)):
+            data = make_results("dagger", protocol, seed=s, level=level)
+            data["agent"]["trained_steps"] = 20_000
+            runs.append(data)
+    runs.append(make_results("dagger", seed=0, level=0.9, task="NeedlePick-Standard-v1"))
+    stale = make_results("dagger", "paper-transfer", seed=0, level=0.1,
+                         task="NeedlePick-Standard-v1")
+    stale["agent"]["trained_steps"] = 2_000  # an earlier checkpoint: not the row's final
+    runs.append(stale)
+    d = tmp_path / "lb"
+    fill(d, tmp_path, runs)
+    pages.build(d)
+    train = _sections((d / "README.md").read_text())["Training"]
+    rows = [r for r in train if " | dagger | " in r]
+    assert [("-v1 |" in r) for r in rows] == [True, False]
+    header = _cells(train[0])
+    column = header.index("final, standard needle, 100 episodes (transfer)")
+    transfer = [r for r in subs.load_submissions(d)[0] if r.data["protocol"] == "paper-transfer"
+                and r.data["task"]["id"].endswith("-v0")]
+    expect = eval_estimate([r.data["evaluations"][0] for r in transfer]).text()
+    assert _cells(rows[1])[column] == md_escape(expect) and "2 seeds" in expect
+    assert _cells(rows[0])[column] == "—"
 
 
 def test_every_table_has_a_supervision_column_and_groups_rows_by_it(full):

@@ -76,6 +76,27 @@ def groups(records: list[Record], protocol: str) -> Groups:
     return out
 
 
+def transfer_standard(records: list[Record], runs: list[Record], train_steps: int) -> Cell:
+    """The standard needle's 100-episode success (``paper-transfer``, else ``family-transfer``:
+    both evaluate it first) of the checkpoints that ``runs`` ended with: the transfer file of
+    the same agent, config, task and training seed, evaluated after ``train_steps``. "—"
+    where none of the runs has one."""
+    def ident(r: Record, steps: int) -> tuple:
+        agent = r.data["agent"]
+        return (agent["name"], agent["config_hash"], r.data["task"]["id"], r.seed, steps)
+
+    transfer = {ident(r, r.data["agent"].get("trained_steps")): r
+                for protocol in ("family-transfer", "paper-transfer") for r in records
+                if r.data["protocol"] == protocol}  # paper-transfer's win where both exist
+    found = [transfer[k] for k in (ident(r, train_steps) for r in runs) if k in transfer]
+    if not found:
+        return Cell("—")
+    task = found[0].data["evaluations"][0]["task"]  # the protocol's first: the standard needle
+    est = eval_estimate([evaluation_of(r, task) for r in found])
+    return Cell(est.text() + (f" ({len(found)} of {len(runs)} runs)" if len(found) < len(runs)
+                              else ""), est.value)
+
+
 def task_matrix(runs: list[Record], tasks: tuple[str, ...]) -> np.ndarray:
     return np.array([[evaluation_of(r, t)["success_rate"] for t in tasks] for r in runs])
 

@@ -24,6 +24,7 @@ from .cells import (
     replay_cell,
     steps_to_half,
     task_matrix,
+    transfer_standard,
 )
 from .submissions import Record, RowKey
 
@@ -79,6 +80,7 @@ def training_table(records: list[Record]) -> Table:
             rows.append((_name_cells(key) + [
                 Cell(protocol), Cell(task), Cell(str(len(runs)), len(runs)),
                 eval_estimate([r.data["evaluations"][-1] for r in runs]).cell(),
+                transfer_standard(records, runs, PROTOCOLS[protocol].train_steps),
                 eval_estimate(best).cell(), mean_over_marks(runs), steps_to_half(runs),
                 improvement(runs, ref, final), replay_cell(runs)], False))
     half = next(s for s, v in reported.CURVE if v >= 0.5)
@@ -90,14 +92,15 @@ def training_table(records: list[Record]) -> Table:
         rows.append((_paper_cells(f"DreamerfD, the authors' curve at {steps // 1000}k") + [
             Cell(protocol), Cell(reported.CURVE_TASK), Cell("1"),
             Cell(f"{curve[-1][1]:.2f} (reported, {steps // 1000}k steps)", curve[-1][1]),
-            Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]), Cell(f"{mean:.2f}", mean),
+            Cell("—"), Cell(f"{top[1]:.2f} (at {top[0] // 1000}k)", top[1]), Cell(f"{mean:.2f}", mean),
             Cell(f"{half // 1000}k (beyond {steps // 1000}k)", half)]
             + [Cell("—")] * 2, True))
     for label, value_text, value in reported.TRAIN:
         rows.append((_paper_cells(label) + [Cell("paper-train"), Cell(TRANSFER_TASKS[0]),
                                             Cell("paper"), Cell(value_text, value)]
-                     + [Cell("—")] * 5, True))
+                     + [Cell("—")] * 6, True))
     return Table("Training", [*NAME_HEADERS, "protocol", "task", "seeds", "final success",
+                              "final, standard needle, 100 episodes (transfer)",
                               "best success", "mean over marks", "steps to 50% (IQM curve)",
                               f"P(final > {REFERENCE})", REPLAY_HEADER], rows)
 
