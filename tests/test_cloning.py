@@ -6,10 +6,12 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from conftest import killed_at
 
 from needlebench.agents import from_checkpoint, make_agent, resolve
-from needlebench.agents.cloning.nets import random_shift
+from needlebench.agents.cloning.data import label_demonstrations
+from needlebench.agents.cloning.nets import SpatialSoftmax, random_shift
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
@@ -69,20 +71,24 @@ def test_dagger_labels_are_the_demonstrators_at_the_states_it_visited(tmp_path):
     assert checked == 40 and len(agent.data) - starts[n_demo] == 40
 
 
-@pytest.mark.parametrize("name", ["bc", "dagger"])
+@pytest.mark.parametrize("name, overrides", [
+    ("bc", None), ("dagger", None),
+    ("dagger", {"encoder": "keypoints", "keypoints": "4", "ema": "0.9"}),  # both saved
+])
 def test_a_cloner_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, monkeypatch,
-                                                                       name):
+                                                                       name, overrides):
     whole = _results(train(name, TASK, TINY, 0, tmp_path / "whole", preset="tiny",
-                           progress=False))["evaluations"]
+                           overrides=overrides, progress=False))["evaluations"]
     cls = type(make_agent(name, preset="tiny"))
     plain = cls.train
 
     monkeypatch.setattr(cls, "train", killed_at(plain, 41))  # just after the mark at 40
     with pytest.raises(SystemExit, match="checkpoint at step 40"):
-        train(name, TASK, TINY, 0, tmp_path / "split", preset="tiny", progress=False)
+        train(name, TASK, TINY, 0, tmp_path / "split", preset="tiny", overrides=overrides,
+              progress=False)
     monkeypatch.setattr(cls, "train", plain)
     resumed = _results(train(name, TASK, TINY, 0, tmp_path / "split", preset="tiny",
-                             progress=False))["evaluations"]
+                             overrides=overrides, progress=False))["evaluations"]
     assert resumed == whole
 
 
@@ -101,6 +107,28 @@ def test_set_applies_to_the_variant_and_is_recorded(name, key, text, value):
 def test_the_state_cloner_is_privileged_and_a_variant_default_is_no_override():
     assert make_agent("bc", preset="tiny", overrides={"obs": "state"}).supervision == "privileged"
     assert resolve("dagger", preset="tiny", overrides={"dagger": "true"}).overrides == {}
+
+
+def test_spatial_softmax_finds_a_bright_pixel_and_ema_acts_with_averaged_weights():
+    maps = torch.full((1, 2, 32, 32), -50.0)
+    maps[0, 0, 8, 24] = maps[0, 1, 31, 0] = 50.0
+    x0, x1, y0, y1 = SpatialSoftmax()(maps)[0].tolist()
+    lin = np.linspace(-1, 1, 32)
+    assert np.allclose([x0, y0, x1, y1], [lin[24], lin[8], lin[0], lin[31]], atol=1e-4)
+    agent = make_agent("bc", preset="tiny", overrides={"ema": "0.5"})
+    env = gym.make(TASK, obs_mode="dsa")
+    label_demonstrations(env, ScriptedAgent(env.unwrapped), agent.data, 30, 0)
+    env.close()
+    start = [p.clone() for p in agent.net.parameters()]
+    agent.fit(3)
+    assert not any(avg.requires_grad for avg in agent.acting.parameters())
+    moved = [(avg - p0).abs().sum() < (p - p0).abs().sum() for avg, p, p0 in
+             zip(agent.acting.parameters(), agent.net.parameters(), start) if not p.equal(p0)]
+    assert moved and all(moved)  # the average lags the trained weights
+    with pytest.raises(ValueError, match="ema must lie in"):
+        make_agent("bc", preset="tiny", overrides={"ema": "1"})
+    with pytest.raises(ValueError, match="encoder must be one of conv, keypoints, got 'vit'"):
+        make_agent("bc", preset="tiny", overrides={"encoder": "vit"})
 
 
 def test_random_shift_crops_the_edge_padded_frames_at_one_offset_per_sample():

@@ -13,6 +13,7 @@ the round's ``round_updates`` updates on everything labelled so far: the same up
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections import deque
 from pathlib import Path
@@ -49,6 +50,8 @@ class Cloner(Agent):
         self.net = PolicyNet(cfg).to(self.device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr,
                                     weight_decay=cfg.weight_decay)
+        # The acting weights: the trained ones, or their moving average (``cfg.ema``).
+        self.acting = self.net if cfg.ema == 0 else copy.deepcopy(self.net).requires_grad_(False)
         self.rng = np.random.default_rng(seed)
         self.data = Labelled()
         self.progress = {"round": 0, "episodes": 0, "updates": 0}
@@ -82,7 +85,7 @@ class Cloner(Agent):
         """The action for ``frames`` (newest first) and the previous executed action: sampled
         at ``cfg.temperature`` from ``stream``'s generator, greedy without one or at 0."""
         obs = torch.as_tensor(frames[None], device=self.device)
-        logits = self.net(obs, self._extra(obs, torch.tensor([prev])))[0].double()
+        logits = self.acting(obs, self._extra(obs, torch.tensor([prev])))[0].double()
         if stream is None or self.cfg.temperature == 0:
             return int(logits.argmax())
         p = (logits / self.cfg.temperature).softmax(-1).cpu().numpy()
@@ -129,6 +132,10 @@ class Cloner(Agent):
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             self.opt.step()
+            if self.acting is not self.net:
+                with torch.no_grad():
+                    for avg, p in zip(self.acting.parameters(), self.net.parameters()):
+                        avg.lerp_(p, 1 - self.cfg.ema)
             losses.append(loss.item())
         self.progress["updates"] += updates
         return float(np.mean(losses[-max(1, updates // 10):]))
@@ -205,6 +212,7 @@ class Cloner(Agent):
         super().save(directory)
         directory = Path(directory)
         state = {"net": self.net.state_dict(), "opt": self.opt.state_dict(),
+                 **({} if self.acting is self.net else {"ema": self.acting.state_dict()}),
                  "progress": {k: int(v) for k, v in self.progress.items()},
                  "rng": self.rng.bit_generator.state}
         with atomic_path(directory / "model.pt") as tmp:
@@ -219,6 +227,8 @@ class Cloner(Agent):
         state = load_torch(path, self.device, numpy_arrays=True)
         try:
             self.net.load_state_dict(state["net"])
+            if self.acting is not self.net:
+                self.acting.load_state_dict(state["ema"])
             self.opt.load_state_dict(state["opt"])
             self.progress = {k: int(v) for k, v in dict(state["progress"]).items()}
             self.rng.bit_generator.state = state["rng"]

@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+ENCODERS = ("conv", "keypoints")
+
 
 @dataclass(frozen=True)
 class CloningConfig:
@@ -15,9 +17,17 @@ class CloningConfig:
     h_clutch: int = 6
     frames: int = 1  # images stacked, newest first (1: the single image, as DreamerfD's input)
     prev_action: bool = False  # the previous executed action (one-hot, idle included) as input
-    # Network: a 4-layer stride-2 CNN (depth, 2·depth, 4·depth, 8·depth), then an MLP.
+    # Network: ``encoder="conv"``, a 4-layer stride-2 CNN (depth, 2·depth, 4·depth, 8·depth);
+    # ``"keypoints"``, coordinate channels in, a 2-layer group-normed CNN (2·depth wide, the
+    # first of stride 2) and a spatial softmax to ``keypoints`` expected image positions (Levine et al.
+    # 2016, robomimic); then an MLP.
+    encoder: str = "conv"
     depth: int = 16
+    keypoints: int = 32
     hidden: int = 256
+    # Acting weights: 0 acts with the trained weights; in (0, 1) with their exponential moving
+    # average over updates at this decay (the Diffusion Policy / robomimic practice).
+    ema: float = 0.0
     # Acting (evaluation and DAgger's roll-outs): actions sampled from softmax(logits / T),
     # from a stream seeded by the agent's seed, the episode's first observation and the step,
     # so an episode replays alike; 0: greedy. Greedy locks the image policy into two-step
@@ -45,7 +55,12 @@ class CloningConfig:
     def __post_init__(self) -> None:
         if self.obs not in ("dsa", "state"):
             raise ValueError(f"obs must be 'dsa' or 'state', got {self.obs!r}")
-        for name in ("frames", "depth", "hidden", "batch", "chunk"):
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"encoder must be one of {', '.join(ENCODERS)}, got "
+                             f"{self.encoder!r}")
+        if not (math.isfinite(self.ema) and 0 <= self.ema < 1):
+            raise ValueError(f"ema must lie in [0, 1), got {self.ema!r}")
+        for name in ("frames", "depth", "keypoints", "hidden", "batch", "chunk"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)!r}")
         for name in ("h_clutch", "shift", "bc_updates", "round_updates"):

@@ -16,6 +16,45 @@ STATE_DIM = len(STATE_FIELDS)
 _LOW, _HIGH = torch.tensor(list(STATE_FIELDS.values()), dtype=torch.float32).T
 
 
+class SpatialSoftmax(nn.Module):
+    """Feature maps (B, K, H, W) to the K expected image positions (B, 2K) in [-1, 1], with a
+    learned temperature (Levine et al. 2016)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, k, h, w = x.shape
+        p = (x.flatten(2) / self.log_temperature.exp()).softmax(-1).view(b, k, h, w)
+        ys, xs = (torch.linspace(-1, 1, n, device=x.device) for n in (h, w))
+        return torch.cat([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], -1)
+
+
+class Coordinates(nn.Module):
+    """(B, C, H, W) to (B, C + 2, H, W): the column and row positions in [-1, 1] appended
+    (CoordConv, Liu et al. 2018)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, _, h, w = x.shape
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, h, device=x.device),
+                                torch.linspace(-1, 1, w, device=x.device), indexing="ij")
+        return torch.cat([x, xs.expand(b, 1, h, w), ys.expand(b, 1, h, w)], 1)
+
+
+def keypoint_encoder(channels: int, depth: int, keypoints: int) -> nn.Module:
+    """Coordinates in; two 3 × 3 convolutions with group norm, the first of stride 2 (64 →
+    32); a 1 × 1 convolution to ``keypoints`` maps; their spatial softmax."""
+    d = 2 * depth
+
+    def block(c_in: int, stride: int) -> list[nn.Module]:
+        return [nn.Conv2d(c_in, d, 3, stride, 1), nn.GroupNorm(8 if d % 8 == 0 else 1, d),
+                nn.ReLU()]
+
+    return nn.Sequential(Coordinates(), *block(channels + 2, 2), *block(d, 1),
+                         nn.Conv2d(d, keypoints, 1), SpatialSoftmax())
+
+
 class PolicyNet(nn.Module):
     """Logits over the 9 actions from ``frames`` observations (newest first) and the extras
     (the DSA image's scalars, the previous action)."""
@@ -24,7 +63,10 @@ class PolicyNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         extra = (N_PREV if cfg.prev_action else 0)
-        if cfg.obs == "dsa":
+        if cfg.obs == "dsa" and cfg.encoder == "keypoints":
+            self.encoder = keypoint_encoder(3 * cfg.frames, cfg.depth, cfg.keypoints)
+            features, extra = 2 * cfg.keypoints, extra + N_SCALARS
+        elif cfg.obs == "dsa":
             d, c = cfg.depth, 3 * cfg.frames
             self.encoder = nn.Sequential(
                 nn.Conv2d(c, d, 4, 2), nn.ReLU(), nn.Conv2d(d, 2 * d, 4, 2), nn.ReLU(),
