@@ -43,6 +43,11 @@ def test_cloners_run_through_the_runner_and_rebuild_from_their_checkpoint(tmp_pa
     agent = from_checkpoint(checkpoint)
     assert agent.name == name and agent.cfg.dagger == (name == "dagger")
     assert agent.progress["updates"] == 4 + 3 * 3  # bc makes DAgger's round updates too
+    record = json.loads((checkpoint / "run.json").read_text())  # as saved before the
+    for key in ("encoder", "keypoints", "ema"):  # encoder, keypoints and ema fields
+        del record["config"][key]
+    (checkpoint / "run.json").write_text(json.dumps(record))
+    assert from_checkpoint(checkpoint).cfg == agent.cfg
 
 
 def test_dagger_labels_are_the_demonstrators_at_the_states_it_visited(tmp_path):

@@ -161,7 +161,7 @@ def _args(command: str, run_dir: Path, agent: str, tmp_path: Path) -> list[str]:
         return ["render", "--checkpoint", ckpt, "--out", str(tmp_path / "ep.png")]
     if command == "resume":
         return ["run", "--agent", agent, "--preset", AGENTS[agent], "--protocol", TINY.id,
-                "--out", str(run_dir.parent)]
+                "--task", TASK, "--out", str(run_dir.parent)]
     # verify: the submitter hands in a results file naming the crafted checkpoint's digest
     data = json.loads(Path(str(run_dir) + ".json").read_text())
     data["checkpoint"] = checkpoint_digest(ckpt)

@@ -48,7 +48,8 @@ def test_cli_refuses_a_locked_run_with_one_line(tmp_path, capsys):
     run_dir = tmp_path / f"random-{TASK}-smoke-s0"
     run_dir.mkdir()
     with locked(run_dir):
-        code = main(["run", "--agent", "random", "--protocol", "smoke", "--out", str(tmp_path)])
+        code = main(["run", "--agent", "random", "--protocol", "smoke", "--task", TASK,
+                     "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and "in use by process" in err[-1] and "Traceback" not in "".join(err)
 

@@ -58,8 +58,8 @@ def test_grid_file(tmp_path):
     assert grid.seeds == (0, 1, 2) and grid.presets == {"dreamerfd": "tiny"}
     jobs = grid.train_jobs()
     assert [j.name for j in jobs[:1] + grid.eval_jobs(jobs[0])] == [
-        "dreamerfd-NeedlePick-Standard-v0-smoke-s0",
-        "dreamerfd-NeedlePick-Standard-v0-smoke-s0-paper-transfer"]
+        "dreamerfd-NeedlePick-Standard-v1-smoke-s0",
+        "dreamerfd-NeedlePick-Standard-v1-smoke-s0-paper-transfer"]
     assert jobs[0].preset == "tiny" and jobs[-1].preset is None
     path.write_text('agents = ["random"]\nseed = 1\n')
     with pytest.raises(ValueError, match=r"unknown keys \['seed'\]"):
@@ -111,7 +111,7 @@ def test_evaluations_run_on_each_finished_checkpoint(kill_dir, tmp_path):
     result = run_sweep(grid, tmp_path, poll_s=0.2, stream=io.StringIO())
     assert [(s.job.protocol, s.state) for s in result.statuses] == [
         ("smoke", "done"), ("paper-robustness", "done")]
-    data = load(tmp_path / "scripted-NeedlePick-Standard-v0-smoke-s0-paper-robustness.json")
+    data = load(tmp_path / "scripted-NeedlePick-Standard-v1-smoke-s0-paper-robustness.json")
     assert problems(data) == [] and data["agent"]["trained_steps"] == 400
     assert result.statuses[1].success == 1.0  # the demonstrator, at every noise level
     submit_new(result, tmp_path / "board")
@@ -132,9 +132,9 @@ def test_an_evaluation_job_spreads_its_episodes_over_its_cpus(kill_dir, tmp_path
 
 
 def test_killed_worker_resumes_and_failure_is_reported(kill_dir, tmp_path):
-    killed = "random-NeedlePick-Standard-v0-smoke-s2"
+    killed = "random-NeedlePick-Standard-v1-smoke-s2"
     (kill_dir / f"{killed}.kill").touch()  # its worker dies right after its first mark
-    clash = tmp_path / "random-NeedlePick-Standard-v0-smoke-s3"  # another config's run
+    clash = tmp_path / "random-NeedlePick-Standard-v1-smoke-s3"  # another config's run
     clash.mkdir()
     (clash / "progress.json").write_text(json.dumps(
         {"step": 0, "evaluations": [], "wall_time_s": 0, "agent": "0123456789ab"}))
@@ -153,7 +153,7 @@ def test_killed_worker_resumes_and_failure_is_reported(kill_dir, tmp_path):
 
 
 def test_a_retried_run_resumes_from_its_checkpoint_between_marks(kill_dir, tmp_path):
-    killed = "random-NeedlePick-Standard-v0-smoke-s7"
+    killed = "random-NeedlePick-Standard-v1-smoke-s7"
     (kill_dir / f"{killed}.kill").touch()  # dies at its first checkpoint, before the first mark
     result = run_sweep(Grid(agents="random", seeds="7", protocol="smoke"), tmp_path,
                        max_retries=1, poll_s=0.2, stream=io.StringIO(), checkpoint_every=100)
@@ -179,7 +179,7 @@ def test_sweep_without_ray_or_with_bad_arguments(monkeypatch, capsys, tmp_path):
 
 def test_ray_is_imported_lazily():
     code = ("import sys, gymnasium as gym, needlebench, needlebench.sweep, needlebench.cli;"
-            "needlebench.cli.build_parser(); gym.make('NeedlePick-Standard-v0').close();"
+            "needlebench.cli.build_parser(); gym.make('NeedlePick-Standard-v1').close();"
             "print('ray' in sys.modules)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=False)

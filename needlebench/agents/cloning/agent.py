@@ -30,7 +30,7 @@ from ..base import Agent, Callback, EnvFactory, check_checkpoint
 from ..collector import executed_action
 from ..replay import observation_arrays
 from ..scripted import ScriptedAgent
-from .config import CloningConfig, supervision
+from .config import COMPATIBLE_FIELDS, CloningConfig, supervision
 from .data import Labelled, label_demonstrations, labelled_episode
 from .nets import N_PREV, PolicyNet, random_shift
 
@@ -64,6 +64,9 @@ class Cloner(Agent):
 
     def config(self) -> dict:
         return self.cfg.to_dict()
+
+    def compatible_fields(self) -> dict:
+        return dict(COMPATIBLE_FIELDS)
 
     # ------------------------------------------------------------ acting
 

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 ENCODERS = ("conv", "keypoints")
+#: Fields added since checkpoints were saved, at the value that behaves as their absence.
+COMPATIBLE_FIELDS = {"encoder": "conv", "keypoints": 32, "ema": 0.0}
 
 
 @dataclass(frozen=True)
