@@ -35,7 +35,7 @@ def accuracy(agent, data: Labelled) -> float:
              "label": a["label"], "good": a["good"]}
     with torch.no_grad():
         obs = torch.as_tensor(batch["obs"])
-        logits = agent.net(obs, agent._extra(obs, torch.as_tensor(batch["prev"])))
+        logits = agent.acting(obs, agent._extra(obs, torch.as_tensor(batch["prev"])))
     return float((logits.argmax(-1).numpy() == batch["label"]).mean())
 
 
