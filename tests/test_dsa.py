@@ -65,11 +65,7 @@ def test_box_sits_on_the_needle_of_a_constructed_scene():
     env.reset(seed=0, options={"needle_pose": (5.0, -10.0, 0.3), "gripper_pose": (-15, 25, 25, 0)})
     obs = env._observe()
     points, _ = env.scene.needle_world()
-    view = np.asarray(env.camera.view).reshape(4, 4).T
-    proj = np.asarray(env.camera.projection).reshape(4, 4).T
-    hom = np.c_[points * 0.1, np.ones(len(points))] @ (proj @ view).T
-    u = (hom[:, 0] / hom[:, 3] + 1) / 2
-    v = (1 - hom[:, 1] / hom[:, 3]) / 2
+    u, v = env.camera.project(points).T
     box = env.spotlight._needle_box(dsa.color_masks(env.camera.render(size=64).rgb)[0])
     assert box is not None
     centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])

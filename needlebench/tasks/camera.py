@@ -1,8 +1,9 @@
 """The fixed third-person RGB-D camera: rendering, depth linearisation, segmentation labels.
 
-The camera (its pose, field of view and depth code are the task version's
-:class:`~needlebench.tasks.versions.CameraSpec`) looks at the workspace centre from the −x
-side: image rows run from far (+x) to near (−x), columns from +y (left) to −y (right).
+The camera's pose, field of view and depth code are the task version's
+:class:`~needlebench.tasks.versions.CameraSpec`. v0 looks at the workspace centre from the −x
+side (image rows run from far +x to near −x, columns from +y to −y); v1 from the +y side
+(rows from far −y to near +y, columns from +x to −x).
 Depth comes linearised from the z-buffer in millimetres and as uint8 by the version's code
 (v0: near → 0 over 70–170 mm; v1: near → 255 over a 60 mm range).
 """
