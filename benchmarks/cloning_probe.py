@@ -28,15 +28,19 @@ def collect(env, steps: int, seed: int, sets: bool = False) -> Labelled:
     return data
 
 
-def accuracy(agent, data: Labelled) -> float:
+def accuracy(agent, data: Labelled) -> str:
+    """The acting weights' accuracy on ``data``'s labels; with ``aux``, also the mean absolute
+    error of the predicted offset (x, y, z, yaw, in steps)."""
     a = data.arrays()
-    index = np.arange(len(data))
-    batch = {"obs": a["obs"][data.history(index, agent.cfg.frames)], "prev": a["prev"],
-             "label": a["label"], "good": a["good"]}
+    obs = torch.as_tensor(a["obs"][data.history(np.arange(len(data)), agent.cfg.frames)])
     with torch.no_grad():
-        obs = torch.as_tensor(batch["obs"])
-        logits = agent.acting(obs, agent._extra(obs, torch.as_tensor(batch["prev"])))
-    return float((logits.argmax(-1).numpy() == batch["label"]).mean())
+        out = agent.acting(obs, agent._extra(obs, torch.as_tensor(a["prev"])),
+                           with_aux=agent.cfg.aux > 0)
+    logits, text = (out[0], "") if agent.cfg.aux > 0 else (out, "")
+    if agent.cfg.aux > 0:
+        error = np.nanmean(np.abs(out[1].numpy() - a["aux"]), axis=0)
+        text = " (offset error " + "/".join(f"{e:.2f}" for e in error) + " steps)"
+    return f"{(logits.argmax(-1).numpy() == a['label']).mean():.3f}{text}"
 
 
 def main() -> None:
@@ -73,8 +77,8 @@ def main() -> None:
         for temperature in (0.0, agent.cfg.temperature):
             agent.cfg = agent.cfg.replace(temperature=temperature)
             wins.append(sum(e["success"] for e in evaluate(agent, env, seeds)))
-        print(f"updates {total}: loss {loss:.3f}, accuracy train {accuracy(agent, agent.data):.3f} "
-              f"fresh {accuracy(agent, fresh):.3f}, success greedy {wins[0]}/{len(seeds)}, "
+        print(f"updates {total}: loss {loss:.3f}, accuracy train {accuracy(agent, agent.data)} "
+              f"fresh {accuracy(agent, fresh)}, success greedy {wins[0]}/{len(seeds)}, "
               f"at temperature {agent.cfg.temperature:g} {wins[1]}/{len(seeds)} "
               f"({fit_s / max(1, n):.3f} s/update)", flush=True)
 

@@ -10,13 +10,13 @@ import torch
 from conftest import killed_at
 
 from needlebench.agents import from_checkpoint, make_agent, resolve
-from needlebench.agents.cloning.data import label_demonstrations
+from needlebench.agents.cloning.data import Labelled, label_demonstrations
 from needlebench.agents.cloning.nets import SpatialSoftmax, random_shift
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 from needlebench.seeds import training_seed
-from needlebench.tasks.actions import IDLE
+from needlebench.tasks.actions import IDLE, X_MINUS, X_PLUS, Y_MINUS, Y_PLUS
 from needlebench.tasks.wrappers import VirtualClutch
 
 TINY = Protocol("test-cloning", "test-sized", train_steps=60, eval_every=20, eval_episodes=2,
@@ -44,7 +44,7 @@ def test_cloners_run_through_the_runner_and_rebuild_from_their_checkpoint(tmp_pa
     assert agent.name == name and agent.cfg.dagger == (name == "dagger")
     assert agent.progress["updates"] == 4 + 3 * 3  # bc makes DAgger's round updates too
     record = json.loads((checkpoint / "run.json").read_text())  # as saved before the
-    for key in ("encoder", "keypoints", "ema"):  # encoder, keypoints and ema fields
+    for key in ("encoder", "keypoints", "ema", "aux"):  # the fields added since
         del record["config"][key]
     (checkpoint / "run.json").write_text(json.dumps(record))
     assert from_checkpoint(checkpoint).cfg == agent.cfg
@@ -134,6 +134,39 @@ def test_spatial_softmax_finds_a_bright_pixel_and_ema_acts_with_averaged_weights
         make_agent("bc", preset="tiny", overrides={"ema": "1"})
     with pytest.raises(ValueError, match="encoder must be one of conv, keypoints, got 'vit'"):
         make_agent("bc", preset="tiny", overrides={"encoder": "vit"})
+
+
+def test_the_offset_target_is_the_demonstrators_and_old_data_loads_without_it(tmp_path):
+    """Each labelled step keeps the gripper–needle offset; where the demonstrator moves along
+    x or y more than a step from its grasp point, it moves the offset's way."""
+    env = gym.make("NeedlePick-Standard-v1", obs_mode="dsa")
+    expert = ScriptedAgent(env.unwrapped)
+    agent = make_agent("dagger", preset="tiny", overrides={"aux": "1"})
+    assert agent.supervision == "state-target"
+    label_demonstrations(env, expert, agent.data, 200, 0)
+    env.close()
+    a = agent.data.arrays()
+    assert a["aux"].shape == (len(agent.data), 4) and np.isfinite(a["aux"]).all()
+    moves = {X_PLUS: (0, 1), X_MINUS: (0, -1), Y_PLUS: (1, 1), Y_MINUS: (1, -1)}
+    checked = 0
+    for label, offset in zip(a["label"], a["aux"]):
+        if label in moves and abs(offset[moves[label][0]]) > 1.5:
+            axis, sign = moves[label]
+            assert np.sign(offset[axis]) == sign
+            checked += 1
+    assert checked > 20
+    before = agent.loss(agent.data.sample(64, 1, np.random.default_rng(0)))["aux"].item()
+    agent.fit(30)
+    after = agent.loss(agent.data.sample(64, 1, np.random.default_rng(0)))["aux"].item()
+    assert after < before
+    saved = {k: v for k, v in a.items() if k != "aux"}  # a file from before the target
+    np.savez(tmp_path / "labelled.npz", **saved)
+    old = Labelled.load(tmp_path / "labelled.npz")
+    assert len(old) == len(agent.data) and np.isnan(old.arrays()["aux"]).all()
+    agent.data = old
+    assert agent.loss(old.sample(8, 1, np.random.default_rng(0)))["aux"].item() == 0
+    with pytest.raises(ValueError, match="aux=1.0 needs obs='dsa'"):
+        make_agent("bc", preset="tiny", overrides={"aux": "1", "obs": "state"})
 
 
 def test_random_shift_crops_the_edge_padded_frames_at_one_offset_per_sample():

@@ -40,6 +40,8 @@ SUPERVISION = {
     "reward+demos": "the reward and the protocol's demonstrations",
     "demos": "the protocol's demonstrations only",
     "expert": "demonstrations, then the demonstrator's label at every state it visits",
+    "state-target": "the demonstrations or the demonstrator's labels, and the simulator's "
+                    "state as a training target (it acts on the image)",
     "privileged": "the simulator's state",
 }
 

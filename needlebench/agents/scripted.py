@@ -172,6 +172,18 @@ def equally_good(tip: np.ndarray, yaw: float, needle: tuple,
     return [a for a, n in enumerate(lengths) if n == lengths[own]]
 
 
+OFFSET_FIELDS = ("dx_steps", "dy_steps", "dz_steps", "dyaw_steps")
+
+
+def offset(tip: np.ndarray, yaw: float, needle: tuple) -> np.ndarray:
+    """From the tip to the needle's first grasp point (:func:`grasp_order`), in action steps:
+    x, y, z in 2 mm steps and the jaw yaw (wrapped to a half turn) in 10° steps; float32
+    (:data:`OFFSET_FIELDS`). A training target only: no observation carries it."""
+    index, want = (o[0] for o in grasp_order(*needle))
+    d = (needle[0][index] - tip) / STEP_MM
+    return np.array([*d, _wrap_half_turn(want - yaw) / STEP_YAW], np.float32)
+
+
 class ScriptedAgent(Agent):
     """Demonstrator bound to one environment (it reads the privileged state, not ``obs``)."""
 
@@ -194,6 +206,11 @@ class ScriptedAgent(Agent):
     def act(self, obs=None) -> int:
         scene = self.env.unwrapped.scene
         return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, *self._needle())
+
+    def offset(self) -> np.ndarray:
+        """The gripper–needle offset the first half of an episode turns on (:func:`offset`)."""
+        scene = self.env.unwrapped.scene
+        return offset(np.asarray(scene.tip, float), float(scene.yaw), self._needle())
 
     def equally_good(self) -> list[int]:
         """The actions as good as :meth:`act`'s in the current state (:func:`equally_good`);

@@ -107,31 +107,46 @@ class Cloner(Agent):
 
     # ------------------------------------------------------------ learning
 
-    def loss(self, batch: dict[str, np.ndarray], augment: bool = True) -> torch.Tensor:
-        """Cross-entropy on the demonstrator's action (``bc_set``: on its equally good set)."""
+    def loss(self, batch: dict[str, np.ndarray], augment: bool = True
+             ) -> dict[str, torch.Tensor]:
+        """``action``: cross-entropy on the demonstrator's action (``bc_set``: on its equally
+        good set); with ``cfg.aux``, ``aux``: the Huber loss of the predicted offset (steps
+        whose offset is unknown left out)."""
         obs = batch["obs"]
         extra = self._extra(torch.as_tensor(obs), torch.as_tensor(batch["prev"]))
         if augment and self.cfg.obs == "dsa":
             obs = random_shift(obs, self.cfg.shift, self.rng)
         obs = torch.as_tensor(obs, device=self.device)
-        logits = self.net(obs, extra)
+        out = {}
+        if self.cfg.aux > 0:
+            logits, predicted = self.net(obs, extra, with_aux=True)
+            target = torch.as_tensor(batch["aux"], device=self.device)
+            known = ~target.isnan().any(-1)
+            out["aux"] = (F.smooth_l1_loss(predicted[known], target[known]) if known.any()
+                          else predicted.sum() * 0)
+        else:
+            logits = self.net(obs, extra)
         if not self.cfg.bc_set:
-            return F.cross_entropy(logits, torch.as_tensor(batch["label"], device=self.device))
+            out["action"] = F.cross_entropy(logits, torch.as_tensor(batch["label"],
+                                                                    device=self.device))
+            return out
         good = torch.as_tensor(batch["good"], device=self.device)
         mask = (good[:, None] >> torch.arange(logits.shape[-1], device=self.device)) & 1
         logp = logits.log_softmax(-1)
-        return -torch.logsumexp(logp.masked_fill(mask == 0, -torch.inf), -1).mean()
+        out["action"] = -torch.logsumexp(logp.masked_fill(mask == 0, -torch.inf), -1).mean()
+        return out
 
     def fit(self, updates: int) -> float:
         """``updates`` steps on the labelled data, the learning rate decaying to zero on a
-        cosine; returns the mean loss of the last tenth."""
+        cosine; returns the mean action loss of the last tenth."""
         if updates == 0 or len(self.data) == 0:
             return float("nan")
         losses = []
         for k in range(updates):
             for group in self.opt.param_groups:
                 group["lr"] = self.cfg.lr * 0.5 * (1 + np.cos(np.pi * k / updates))
-            loss = self.loss(self.data.sample(self.cfg.batch, self.cfg.frames, self.rng))
+            parts = self.loss(self.data.sample(self.cfg.batch, self.cfg.frames, self.rng))
+            loss = parts["action"] + self.cfg.aux * parts.get("aux", 0)
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             self.opt.step()
@@ -139,7 +154,7 @@ class Cloner(Agent):
                 with torch.no_grad():
                     for avg, p in zip(self.acting.parameters(), self.net.parameters()):
                         avg.lerp_(p, 1 - self.cfg.ema)
-            losses.append(loss.item())
+            losses.append(parts["action"].item())
         self.progress["updates"] += updates
         return float(np.mean(losses[-max(1, updates // 10):]))
 

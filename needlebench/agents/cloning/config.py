@@ -9,7 +9,7 @@ from typing import Any, Mapping
 
 ENCODERS = ("conv", "keypoints")
 #: Fields added since checkpoints were saved, at the value that behaves as their absence.
-COMPATIBLE_FIELDS = {"encoder": "conv", "keypoints": 32, "ema": 0.0}
+COMPATIBLE_FIELDS = {"encoder": "conv", "keypoints": 32, "ema": 0.0, "aux": 0.0}
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,10 @@ class CloningConfig:
     shift: int = 4  # random-shift augmentation, ± pixels (DrQ); 0 turns it off
     bc_updates: int = 3000  # updates on the demonstrations before the first step
     bc_set: bool = False
+    # Auxiliary target (training only, its own supervision label): a head on the image
+    # features predicts the simulator's gripper–needle offset in action steps
+    # (:func:`~needlebench.agents.scripted.offset`), its Huber loss weighted by ``aux``; 0: off.
+    aux: float = 0.0
     # DAgger (Ross, Gordon and Bagnell 2011): every ``chunk`` policy steps, label the states
     # visited with the demonstrator's action, aggregate, and make ``round_updates`` updates on
     # the whole aggregate. Round i (from 1) executes the demonstrator's action with probability
@@ -60,6 +64,10 @@ class CloningConfig:
         if self.encoder not in ENCODERS:
             raise ValueError(f"encoder must be one of {', '.join(ENCODERS)}, got "
                              f"{self.encoder!r}")
+        if not (math.isfinite(self.aux) and self.aux >= 0):
+            raise ValueError(f"aux must be finite and non-negative, got {self.aux!r}")
+        if self.aux > 0 and self.obs != "dsa":
+            raise ValueError(f"aux={self.aux!r} needs obs='dsa' (the state holds the offset)")
         if not (math.isfinite(self.ema) and 0 <= self.ema < 1):
             raise ValueError(f"ema must lie in [0, 1), got {self.ema!r}")
         for name in ("frames", "depth", "keypoints", "hidden", "batch", "chunk"):
@@ -114,4 +122,6 @@ def supervision(config: Mapping[str, Any]) -> str:
     lack it: their agent's name decides, through its variant's default)."""
     if config.get("obs") == "state":
         return "privileged"
+    if config.get("aux", 0) > 0:
+        return "state-target"
     return "expert" if config.get("dagger") else "demos"

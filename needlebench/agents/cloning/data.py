@@ -2,7 +2,9 @@
 
 Steps are kept as one stream in the order they were visited (``first`` marks an episode's
 start), so a step's history (earlier frames, the previous executed action) is the steps before
-it in its episode.
+it in its episode. Each step also keeps the simulator's gripper–needle offset
+(:func:`~needlebench.agents.scripted.offset`), the auxiliary target of ``aux``; files saved
+before it existed load with it unknown (NaN).
 """
 
 from __future__ import annotations
@@ -16,8 +18,11 @@ from ...tasks.actions import IDLE
 from ...untrusted import load_npz
 from ..collector import executed
 from ..replay import action_mask
+from ..scripted import OFFSET_FIELDS
 
-KEYS = ("obs", "first", "prev", "label", "good")
+KEYS = ("obs", "first", "prev", "label", "good", "aux")
+REQUIRED = KEYS[:-1]
+N_AUX = len(OFFSET_FIELDS)
 
 
 class Labelled:
@@ -31,8 +36,10 @@ class Labelled:
     def __len__(self) -> int:
         return self._n
 
-    def add(self, obs: np.ndarray, first: bool, prev: int, label: int, good: list[int]) -> None:
-        values = (np.asarray(obs), first, prev, label, action_mask(good))
+    def add(self, obs: np.ndarray, first: bool, prev: int, label: int, good: list[int],
+            aux: np.ndarray) -> None:
+        values = (np.asarray(obs), first, prev, label, action_mask(good),
+                  np.asarray(aux, np.float32))
         for key, value in zip(KEYS, values):
             self._parts[key].append(np.asarray(value)[None])
         self._arrays, self._n = None, self._n + 1
@@ -57,8 +64,8 @@ class Labelled:
         """``batch`` steps drawn uniformly, with their ``frames`` observations."""
         a = self.arrays()
         index = rng.integers(self._n, size=batch)
-        return {"obs": a["obs"][self.history(index, frames)], "prev": a["prev"][index],
-                "label": a["label"][index], "good": a["good"][index]}
+        return {"obs": a["obs"][self.history(index, frames)],
+                **{k: a[k][index] for k in ("prev", "label", "good", "aux")}}
 
     def save(self, path: Path) -> None:
         with atomic_path(path) as tmp:
@@ -69,11 +76,15 @@ class Labelled:
     def load(cls, path: Path) -> "Labelled":
         data, saved = cls(), load_npz(path)  # arrays only, never pickles
         if saved:
-            missing = [k for k in KEYS if k not in saved]
+            missing = [k for k in REQUIRED if k not in saved]
             if missing:
                 raise ValueError(f"cannot load {str(path)!r}: it lacks {', '.join(missing)}")
-            data._parts = {k: [saved[k]] for k in KEYS}
-            data._n = len(saved["label"])
+            n = len(saved["label"])
+            aux = saved["aux"] if "aux" in saved else np.full((n, N_AUX), np.nan, np.float32)
+            if any(len(saved[k]) != n for k in REQUIRED) or aux.shape != (n, N_AUX):
+                raise ValueError(f"cannot load {str(path)!r}: its arrays disagree in length")
+            data._parts = {**{k: [saved[k]] for k in REQUIRED}, "aux": [aux]}
+            data._n = n
         return data
 
 
@@ -95,7 +106,8 @@ def labelled_episode(env, expert, data: Labelled, seed: int, policy=None, beta: 
     prev, total, length, done = IDLE, 0.0, 0, False
     while not done and (max_steps is None or length < max_steps):
         label = expert.act()
-        data.add(obs, length == 0, prev, label, expert.equally_good() if sets else [label])
+        data.add(obs, length == 0, prev, label, expert.equally_good() if sets else [label],
+                 expert.offset())
         action = label
         if policy is not None:
             policy.observe(obs, prev)

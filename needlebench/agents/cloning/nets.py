@@ -8,6 +8,7 @@ from torch import nn
 
 from ...tasks.actions import N_ACTIONS, STATE_FIELDS
 from .config import CloningConfig
+from .data import N_AUX
 
 IMAGE_SHAPE = (64, 64, 3)
 N_SCALARS = 5  # jaw closed, one-hot FSM state (read from the DSA image's scalar rows)
@@ -76,17 +77,27 @@ class PolicyNet(nn.Module):
         else:
             self.encoder = nn.Flatten()
             features = STATE_DIM * cfg.frames
-        self.head = nn.Sequential(nn.Linear(features + extra, cfg.hidden), nn.ReLU(),
-                                  nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(),
-                                  nn.Linear(cfg.hidden, N_ACTIONS))
+        self.head = mlp(features + extra, cfg.hidden, N_ACTIONS)
+        # The offset head (``cfg.aux``) reads the image features alone: what it needs must be
+        # in them.
+        self.aux_head = mlp(features, cfg.hidden, N_AUX) if cfg.aux > 0 else None
 
-    def forward(self, obs: torch.Tensor, extra: torch.Tensor) -> torch.Tensor:
-        """``obs``: uint8 images (B, frames, 64, 64, 3) or states (B, frames, 17)."""
+    def forward(self, obs: torch.Tensor, extra: torch.Tensor, with_aux: bool = False):
+        """``obs``: uint8 images (B, frames, 64, 64, 3) or states (B, frames, 17). The logits;
+        with ``with_aux``, (logits, predicted offsets)."""
         if self.cfg.obs == "dsa":
             x = obs.permute(0, 1, 4, 2, 3).flatten(1, 2).float() / 255.0 - 0.5
         else:
             x = 2 * (obs.float() - _LOW.to(obs.device)) / (_HIGH - _LOW).to(obs.device) - 1
-        return self.head(torch.cat([self.encoder(x), extra], dim=-1))
+        features = self.encoder(x)
+        logits = self.head(torch.cat([features, extra], dim=-1))
+        return (logits, self.aux_head(features)) if with_aux else logits
+
+
+def mlp(n_in: int, hidden: int, n_out: int) -> nn.Module:
+    """Two hidden ReLU layers."""
+    return nn.Sequential(nn.Linear(n_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                         nn.Linear(hidden, n_out))
 
 
 def random_shift(images: np.ndarray, pad: int, rng: np.random.Generator) -> np.ndarray:
