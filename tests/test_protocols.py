@@ -182,7 +182,8 @@ def test_the_rule_is_what_every_agent_reports():
         preset = "tiny" if "tiny" in spec.presets else None
         fields = spec.fields(preset)
         variants = [{}] + [{k: v} for k, v in (("obs", "state"), ("demos", False),
-                                               ("dagger", "dagger" not in name)) if k in fields]
+                                               ("dagger", "dagger" not in name), ("aux", 1.0))
+                                if k in fields]
         for overrides in variants:
             try:
                 agent = make_agent(name, preset=preset, overrides=overrides or None)
