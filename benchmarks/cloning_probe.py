@@ -36,9 +36,10 @@ def accuracy(agent, data: Labelled) -> str:
     with torch.no_grad():
         out = agent.acting(obs, agent._extra(obs, torch.as_tensor(a["prev"])),
                            with_aux=agent.cfg.aux > 0)
-    logits, text = (out[0], "") if agent.cfg.aux > 0 else (out, "")
+    logits, text = out, ""
     if agent.cfg.aux > 0:
-        error = np.nanmean(np.abs(out[1].numpy() - a["aux"]), axis=0)
+        logits, predicted = out
+        error = np.nanmean(np.abs(predicted.numpy() - a["aux"]), axis=0)
         text = " (offset error " + "/".join(f"{e:.2f}" for e in error) + " steps)"
     return f"{(logits.argmax(-1).numpy() == a['label']).mean():.3f}{text}"
 

@@ -175,11 +175,12 @@ def equally_good(tip: np.ndarray, yaw: float, needle: tuple,
 OFFSET_FIELDS = ("dx_steps", "dy_steps", "dz_steps", "dyaw_steps")
 
 
-def offset(tip: np.ndarray, yaw: float, needle: tuple) -> np.ndarray:
-    """From the tip to the needle's first grasp point (:func:`grasp_order`), in action steps:
-    x, y, z in 2 mm steps and the jaw yaw (wrapped to a half turn) in 10° steps; float32
-    (:data:`OFFSET_FIELDS`). A training target only: no observation carries it."""
-    index, want = (o[0] for o in grasp_order(*needle))
+def offset(tip: np.ndarray, yaw: float, needle: tuple,
+           order: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """From the tip to the needle's first grasp point (:func:`grasp_order`, or ``order``), in
+    action steps: x, y, z in 2 mm steps and the jaw yaw (wrapped to a half turn) in 10° steps;
+    float32 (:data:`OFFSET_FIELDS`). A training target only: no observation carries it."""
+    index, want = (o[0] for o in (grasp_order(*needle) if order is None else order))
     d = (needle[0][index] - tip) / STEP_MM
     return np.array([*d, _wrap_half_turn(want - yaw) / STEP_YAW], np.float32)
 
@@ -195,6 +196,7 @@ class ScriptedAgent(Agent):
         super().__init__(seed)
         self.env = env
         self._memo: tuple[bytes, dict] = (b"", {})  # plan() per state, for one needle pose
+        self._order: tuple[bytes, tuple] = (b"", ())  # grasp_order(), for one needle pose
 
     def bind(self, env) -> None:
         self.env = env
@@ -203,14 +205,25 @@ class ScriptedAgent(Agent):
         scene = self.env.unwrapped.scene
         return (*scene.needle_world(), scene.needle.arc_length, scene.needle.wire_radius)
 
+    def _needle_and_order(self) -> tuple[tuple, tuple]:
+        """The needle (:meth:`_needle`) and its :func:`grasp_order`, kept while it lies still
+        (``act`` and ``offset`` of one step share it)."""
+        needle = self._needle()
+        pose = needle[0].tobytes()
+        if self._order[0] != pose:
+            self._order = (pose, grasp_order(*needle))
+        return needle, self._order[1]
+
     def act(self, obs=None) -> int:
         scene = self.env.unwrapped.scene
-        return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, *self._needle())
+        needle, order = self._needle_and_order()
+        return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, *needle, order=order)
 
     def offset(self) -> np.ndarray:
         """The gripper–needle offset the first half of an episode turns on (:func:`offset`)."""
         scene = self.env.unwrapped.scene
-        return offset(np.asarray(scene.tip, float), float(scene.yaw), self._needle())
+        needle, order = self._needle_and_order()
+        return offset(np.asarray(scene.tip, float), float(scene.yaw), needle, order)
 
     def equally_good(self) -> list[int]:
         """The actions as good as :meth:`act`'s in the current state (:func:`equally_good`);
