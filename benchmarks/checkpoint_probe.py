@@ -37,6 +37,7 @@ from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.protocols.specs import PROTOCOLS
 from needlebench.seeds import PROBE_SEED, demo_seed
 from needlebench.tasks.actions import IDLE
+from needlebench.tasks.registry import DEFAULT_TASK
 
 
 def cloning_accuracy(agent, demos: Replay) -> tuple[float, float, int]:
@@ -94,7 +95,7 @@ def main() -> None:
     parser.add_argument("checkpoint", nargs="?", help="a trained checkpoint (or --pretrain)")
     parser.add_argument("--demo-steps", type=int, default=1500, help="fresh demonstrations")
     parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--task", default="NeedlePick-Standard-v0")
+    parser.add_argument("--task", default=DEFAULT_TASK)
     parser.add_argument("--pretrain", action="store_true",
                         help="probe a new agent after its pretraining instead")
     parser.add_argument("--agent", default="dreamerfd")

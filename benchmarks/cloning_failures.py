@@ -23,12 +23,13 @@ from needlebench.protocols.runner import env_factory
 from needlebench.rollout import rollout
 from needlebench.seeds import PROBE_SEED
 from needlebench.tasks.actions import ACTION_NAMES
+from needlebench.tasks.registry import DEFAULT_TASK
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("checkpoint")
-    p.add_argument("--task", default="NeedlePick-Standard-v0")
+    p.add_argument("--task", default=DEFAULT_TASK)
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--temperature", type=float, default=None)
     args = p.parse_args()

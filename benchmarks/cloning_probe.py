@@ -20,6 +20,7 @@ from needlebench.agents.registry import make_agent, parse_set
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.seeds import PROBE_SEED, demo_seed
+from needlebench.tasks.registry import DEFAULT_TASK
 
 
 def collect(env, steps: int, seed: int, sets: bool = False) -> Labelled:
@@ -46,7 +47,7 @@ def accuracy(agent, data: Labelled) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="NeedlePick-Standard-v0")
+    p.add_argument("--task", default=DEFAULT_TASK)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--preset", default="cpu")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

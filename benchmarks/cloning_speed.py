@@ -16,6 +16,7 @@ from needlebench.agents.registry import make_agent, parse_set
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory
 from needlebench.seeds import PROBE_SEED
+from needlebench.tasks.registry import DEFAULT_TASK
 
 
 class _Timed:
@@ -49,7 +50,7 @@ def main() -> None:
     torch.set_num_threads(1)
     agent = make_agent(args.agent, preset=args.preset, overrides=parse_set(args.set))
     times: dict = {}
-    env = _Timed(env_factory("NeedlePick-Standard-v0", agent)(), times, "env")
+    env = _Timed(env_factory(DEFAULT_TASK, agent)(), times, "env")
     expert = _Timed(ScriptedAgent(), times, "expert")
     expert.inner.bind(env.inner)
     expert.bind = lambda e: None

@@ -30,6 +30,7 @@ from needlebench.protocols.parallel import cores
 from needlebench.protocols.run_dir import RunOptions
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS
+from needlebench.tasks.registry import DEFAULT_TASK
 
 PRESETS = {"bc": "smoke", "dagger": "smoke", "scripted": None, "dreamerfd": "tiny"}
 TIMES = ("created_utc", "wall_time_s")
@@ -68,7 +69,7 @@ def main() -> None:
         rows = []
         for agent in args.agents:
             t0 = time.perf_counter()
-            path = train(agent, "NeedlePick-Standard-v0", "smoke", 0, tmp / "runs",
+            path = train(agent, DEFAULT_TASK, "smoke", 0, tmp / "runs",
                          preset=PRESETS[agent], progress=False,
                          options=RunOptions(threads=args.threads))
             print(f"{agent}: smoke checkpoint in {time.perf_counter() - t0:.0f} s", flush=True)
