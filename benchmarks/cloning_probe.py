@@ -23,9 +23,9 @@ from needlebench.seeds import PROBE_SEED, demo_seed
 from needlebench.tasks.registry import DEFAULT_TASK
 
 
-def collect(env, steps: int, seed: int, sets: bool = False) -> Labelled:
+def collect(env, steps: int, seed: int, sets: bool = False, approach: str = "high") -> Labelled:
     data = Labelled()
-    label_demonstrations(env, ScriptedAgent(env), data, steps, seed, sets)
+    label_demonstrations(env, ScriptedAgent(env, approach=approach), data, steps, seed, sets)
     return data
 
 
@@ -63,10 +63,11 @@ def main() -> None:
     if args.cache is not None and args.cache.exists():
         agent.data = Labelled.load(args.cache)
     else:
-        agent.data = collect(env, args.demo_steps, demo_seed(args.seed), agent.cfg.bc_set)
+        agent.data = collect(env, args.demo_steps, demo_seed(args.seed), agent.cfg.bc_set,
+                             agent.cfg.approach)
         if args.cache is not None:
             agent.data.save(args.cache)
-    fresh = collect(env, 1500, PROBE_SEED + 10**6)
+    fresh = collect(env, 1500, PROBE_SEED + 10**6, approach=agent.cfg.approach)
     print(f"{len(agent.data)} demonstration steps ({time.perf_counter() - t0:.0f} s); "
           f"config {dict(parse_set(args.set))}", flush=True)
     seeds = [PROBE_SEED + k for k in range(args.episodes)]

@@ -44,16 +44,17 @@ def test_cloners_run_through_the_runner_and_rebuild_from_their_checkpoint(tmp_pa
     assert agent.name == name and agent.cfg.dagger == (name == "dagger")
     assert agent.progress["updates"] == 4 + 3 * 3  # bc makes DAgger's round updates too
     record = json.loads((checkpoint / "run.json").read_text())  # as saved before the
-    for key in ("encoder", "keypoints", "ema", "aux"):  # the fields added since
+    for key in ("encoder", "keypoints", "ema", "aux", "approach"):  # the fields added since
         del record["config"][key]
     (checkpoint / "run.json").write_text(json.dumps(record))
     assert from_checkpoint(checkpoint).cfg == agent.cfg
 
 
-def test_dagger_labels_are_the_demonstrators_at_the_states_it_visited(tmp_path):
+@pytest.mark.parametrize("approach", ["high", "low"])
+def test_dagger_labels_are_the_demonstrators_at_the_states_it_visited(tmp_path, approach):
     """Re-simulate every DAgger episode from its seed and executed actions: each stored image
-    is the state's, and each label is what the demonstrator does there."""
-    agent = make_agent("dagger", preset="tiny")
+    is the state's, and each label is what the demonstrator (at ``approach``) does there."""
+    agent = make_agent("dagger", preset="tiny", overrides={"approach": approach})
     steps = []
     agent.train(lambda: VirtualClutch(gym.make(TASK, obs_mode="dsa"), agent.h_clutch), 40,
                 lambda t, s=None: steps.append(t), tmp_path, demo_steps=30)
@@ -62,7 +63,7 @@ def test_dagger_labels_are_the_demonstrators_at_the_states_it_visited(tmp_path):
     starts = list(np.flatnonzero(a["first"])) + [len(agent.data)]
     n_demo = next(i for i, s in enumerate(starts) if s >= 30)  # DAgger's episodes follow
     env = VirtualClutch(gym.make(TASK, obs_mode="dsa"), agent.h_clutch)
-    expert, checked = ScriptedAgent(env), 0
+    expert, checked = ScriptedAgent(env, approach=approach), 0
     for k, (begin, end) in enumerate(zip(starts[n_demo:-1], starts[n_demo + 1:])):
         obs, _ = env.reset(seed=training_seed(0, k))
         for i in range(begin, end):

@@ -80,3 +80,37 @@ def test_equally_good_actions_are_the_commuting_moves():
 
     assert rollout(env, act, 3)[0]["length"] > 0
     env.close()
+
+
+def test_low_approach_descends_to_the_safe_height_before_it_aligns():
+    arc = np.linspace(0, 10, 11)
+    points = np.stack([np.linspace(-5, 5, 11), np.zeros(11), np.full(11, 0.5)], 1)
+    tangents = np.tile([1.0, 0.0, 0.0], (11, 1))
+    args = (points, tangents, arc, 0.5)
+    low = {"approach": "low"}
+    assert plan(np.array([2.0, 8.0, 10.0]), np.pi / 2, False, False, *args, **low) == Z_MINUS
+    assert plan(np.array([2.0, 8.0, 4.0]), np.pi / 2, False, False, *args, **low) == X_MINUS
+    assert plan(np.array([2.0, 8.0, 1.0]), np.pi / 2, False, False, *args, **low) == Z_PLUS
+    assert plan(np.array([0.0, 0.0, 10.0]), np.pi / 2, False, False, *args, **low) == Z_MINUS
+    with pytest.raises(ValueError, match="approach must be one of high, low, got 'side'"):
+        ScriptedAgent(approach="side")
+
+
+@pytest.mark.parametrize("task", ["NeedlePick-Standard-v1", "NeedlePick-Random-v1"])
+def test_low_approach_succeeds_and_aligns_low(make_env, task):
+    env = make_env(task)
+    agent = ScriptedAgent(env, approach="low")
+    heights, wins = [], 0
+    for seed in range(30):
+        env.reset(seed=2000 + seed)
+        for _ in range(100):
+            action = agent.act()
+            if action not in (Z_MINUS, Z_PLUS, TOGGLE):
+                heights.append(env.unwrapped.scene.tip[2])
+            assert action in agent.equally_good()
+            *_, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        wins += info["is_success"]
+    assert wins == 30
+    assert max(heights) < 5.0  # every x, y and yaw move at the safe height (3-5 mm)

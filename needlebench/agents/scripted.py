@@ -15,7 +15,10 @@ frame, one axis at a time in a fixed order):
    that lies within :data:`MAX_OFFSET_MM` of the wire, with no wire under a blade, inside the
    workspace (else the next grasp point), with the yaw rounded to the 10° lattice;
 5. at a safe height, move along x until aligned, then y, then yaw (the authors' tie order);
-   then descend as far as the workspace allows and close the jaw.
+   then descend as far as the workspace allows and close the jaw. ``approach="high"`` (the
+   default, as the authors' oracle) aligns at the height the episode starts at;
+   ``approach="low"`` first descends to the safe height, where the DSA zoom box around the
+   needle shows the jaws as they align (at the start height they lie above it).
 
 It emits the task's 9 discrete actions, so its episodes are valid demonstrations.
 """
@@ -48,6 +51,7 @@ from .base import Agent
 
 MAX_OFFSET_MM = 1.2
 SAFE_HEIGHT_MM = 3.0
+APPROACHES = ("high", "low")  # where the demonstrator aligns (step 5 above)
 _END_MARGIN = 0.12  # fraction of the needle's length kept clear of the grasp at each end
 _BLADE_U = JAW_LENGTH_MM * np.sin(JAW_OPEN_RAD)  # jaw tip distance from the centre, open
 
@@ -83,9 +87,10 @@ def grasp_order(points: np.ndarray, tangents: np.ndarray, arc: np.ndarray,
 
 def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
          points: np.ndarray, tangents: np.ndarray, arc: np.ndarray, wire_radius: float,
-         order: tuple[np.ndarray, np.ndarray] | None = None) -> int:
+         order: tuple[np.ndarray, np.ndarray] | None = None, approach: str = "high") -> int:
     """The next action for a gripper at ``tip``/``yaw`` and a needle centreline in world mm
-    (``order``: :func:`grasp_order` of the needle, when known)."""
+    (``order``: :func:`grasp_order` of the needle, when known; ``approach``: one of
+    :data:`APPROACHES`)."""
     if grasped:
         return Z_PLUS
     if jaw_closed:
@@ -112,6 +117,8 @@ def plan(tip: np.ndarray, yaw: float, jaw_closed: bool, grasped: bool,
     if kx or ky or k_yaw:
         if tip[2] < SAFE_HEIGHT_MM:
             return Z_PLUS
+        if approach == "low" and tip[2] - STEP_MM >= SAFE_HEIGHT_MM:
+            return Z_MINUS
         if kx:
             return X_PLUS if kx > 0 else X_MINUS
         if ky:
@@ -147,19 +154,21 @@ def approach_length(planner: Callable[..., int], tip: np.ndarray, yaw: float,
 
 
 def equally_good(tip: np.ndarray, yaw: float, needle: tuple,
-                 planner: Callable[..., int] | None = None, memo: dict | None = None) -> list[int]:
+                 planner: Callable[..., int] | None = None, memo: dict | None = None,
+                 approach: str = "high") -> list[int]:
     """The actions after which the demonstrator (or ``planner``, with :func:`plan`'s
     signature) closes the open jaw on the wire as soon as after its own choice; ``needle`` is
     (points, tangents, arc, wire_radius). The moves commute, so this set has several actions
     whenever more than one axis is still off (whatever the tie order). ``memo`` (a dict kept
-    for one needle pose) remembers the default planner's decisions across calls."""
+    for one needle pose) remembers the default planner's decisions (at ``approach``) across
+    calls."""
     if planner is None:
         order, memo = grasp_order(*needle), {} if memo is None else memo
 
         def planner(tip, yaw, *state_and_needle):
             key = (*np.round(tip, 6), round(yaw, 9))
             if key not in memo:
-                memo[key] = plan(tip, yaw, *state_and_needle, order=order)
+                memo[key] = plan(tip, yaw, *state_and_needle, order=order, approach=approach)
             return memo[key]
     own = planner(tip, yaw, False, False, *needle)
     lengths = []
@@ -186,15 +195,19 @@ def offset(tip: np.ndarray, yaw: float, needle: tuple,
 
 
 class ScriptedAgent(Agent):
-    """Demonstrator bound to one environment (it reads the privileged state, not ``obs``)."""
+    """Demonstrator bound to one environment (it reads the privileged state, not ``obs``);
+    ``approach``: where it aligns (:data:`APPROACHES`)."""
 
     name = "scripted"
     supervision = "privileged"
     obs_mode = "state"
 
-    def __init__(self, env=None, seed: int = 0) -> None:
+    def __init__(self, env=None, seed: int = 0, approach: str = "high") -> None:
         super().__init__(seed)
-        self.env = env
+        if approach not in APPROACHES:
+            raise ValueError(f"approach must be one of {', '.join(APPROACHES)}, got "
+                             f"{approach!r}")
+        self.env, self.approach = env, approach
         self._memo: tuple[bytes, dict] = (b"", {})  # plan() per state, for one needle pose
         self._order: tuple[bytes, tuple] = (b"", ())  # grasp_order(), for one needle pose
 
@@ -217,7 +230,8 @@ class ScriptedAgent(Agent):
     def act(self, obs=None) -> int:
         scene = self.env.unwrapped.scene
         needle, order = self._needle_and_order()
-        return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, *needle, order=order)
+        return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, *needle, order=order,
+                    approach=self.approach)
 
     def offset(self) -> np.ndarray:
         """The gripper–needle offset the first half of an episode turns on (:func:`offset`)."""
@@ -236,4 +250,4 @@ class ScriptedAgent(Agent):
         if self._memo[0] != pose:
             self._memo = (pose, {})
         return equally_good(np.asarray(scene.tip, float), float(scene.yaw), needle,
-                            memo=self._memo[1])
+                            memo=self._memo[1], approach=self.approach)

@@ -164,7 +164,7 @@ class Cloner(Agent):
         rounds; ``callback`` after every policy step, with each finished episode's return,
         length and success (``episode/*``) and each round's loss (``train/loss``)."""
         env = make_env()
-        expert = ScriptedAgent(env)
+        expert = ScriptedAgent(env, approach=self.cfg.approach)
         try:
             if start_step == 0:
                 self._clone_demos(env, expert, demo_steps)

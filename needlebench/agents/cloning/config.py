@@ -7,9 +7,12 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from ..scripted import APPROACHES
+
 ENCODERS = ("conv", "keypoints")
 #: Fields added since checkpoints were saved, at the value that behaves as their absence.
-COMPATIBLE_FIELDS = {"encoder": "conv", "keypoints": 32, "ema": 0.0, "aux": 0.0}
+COMPATIBLE_FIELDS = {"encoder": "conv", "keypoints": 32, "ema": 0.0, "aux": 0.0,
+                     "approach": "high"}
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,10 @@ class CloningConfig:
     # features predicts the simulator's gripper–needle offset in action steps
     # (:func:`~needlebench.agents.scripted.offset`), its Huber loss weighted by ``aux``; 0: off.
     aux: float = 0.0
+    # The demonstrator's approach (:data:`~needlebench.agents.scripted.APPROACHES`): "high"
+    # aligns at the start height, as the authors' oracle; "low" descends to its safe height
+    # first, so the jaws lie inside the DSA zoom box while it aligns (docs/cloning.md).
+    approach: str = "high"
     # DAgger (Ross, Gordon and Bagnell 2011): every ``chunk`` policy steps, label the states
     # visited with the demonstrator's action, aggregate, and make ``round_updates`` updates on
     # the whole aggregate. Round i (from 1) executes the demonstrator's action with probability
@@ -64,6 +71,9 @@ class CloningConfig:
         if self.encoder not in ENCODERS:
             raise ValueError(f"encoder must be one of {', '.join(ENCODERS)}, got "
                              f"{self.encoder!r}")
+        if self.approach not in APPROACHES:
+            raise ValueError(f"approach must be one of {', '.join(APPROACHES)}, got "
+                             f"{self.approach!r}")
         if not (math.isfinite(self.aux) and self.aux >= 0):
             raise ValueError(f"aux must be finite and non-negative, got {self.aux!r}")
         if self.aux > 0 and self.obs != "dsa":
