@@ -1,6 +1,6 @@
 """Where a trained policy leaves the demonstrator: its episodes on fresh (probe) seeds, with
-the demonstrator's action computed at every state the policy visits (``--temperature``: a
-cloner's acting temperature instead of its own, 0 greedy).
+the demonstrator's action (at the cloner's ``approach``) computed at every state the policy
+visits (``--temperature``: a cloner's acting temperature instead of its own, 0 greedy).
 
 Prints the confusion of (demonstrator, policy) actions over the visited states, and one line
 per episode: outcome, length, how often the policy disagreed, and the most frequent
@@ -38,7 +38,7 @@ def main() -> None:
     if args.temperature is not None:
         agent.cfg = agent.cfg.replace(temperature=args.temperature)
     env = env_factory(args.task, agent)()
-    expert = ScriptedAgent(env)
+    expert = ScriptedAgent(env, approach=getattr(agent.cfg, "approach", "high"))
     confusion = np.zeros((9, 9), int)
     wins = 0
     for k in range(args.episodes):
