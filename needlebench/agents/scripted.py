@@ -16,7 +16,7 @@ frame, one axis at a time in a fixed order):
    workspace (else the next grasp point), with the yaw rounded to the 10° lattice;
 5. at a safe height, move along x until aligned, then y, then yaw (the authors' tie order);
    then descend as far as the workspace allows and close the jaw. ``approach="high"`` (the
-   default, as the authors' oracle) aligns at the height the episode starts at;
+   default) aligns at the height the episode starts at;
    ``approach="low"`` first descends to the safe height, where the DSA zoom box around the
    needle shows the jaws as they align (at the start height they lie above it).
 

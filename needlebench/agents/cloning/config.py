@@ -51,7 +51,7 @@ class CloningConfig:
     # (:func:`~needlebench.agents.scripted.offset`), its Huber loss weighted by ``aux``; 0: off.
     aux: float = 0.0
     # The demonstrator's approach (:data:`~needlebench.agents.scripted.APPROACHES`): "high"
-    # aligns at the start height, as the authors' oracle; "low" descends to its safe height
+    # aligns at the start height (the default); "low" descends to its safe height
     # first, so the jaws lie inside the DSA zoom box while it aligns (docs/cloning.md).
     approach: str = "high"
     # DAgger (Ross, Gordon and Bagnell 2011): every ``chunk`` policy steps, label the states
