@@ -103,6 +103,7 @@ def test_a_cloner_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, 
     ("bc", "dagger", "true", True),
     ("bc", "obs", "state", "state"),
     ("dagger", "beta", "0.25", 0.25),
+    ("dagger", "approach", "low", "low"),
 ])
 def test_set_applies_to_the_variant_and_is_recorded(name, key, text, value):
     run = resolve(name, preset="tiny", overrides={key: text})
