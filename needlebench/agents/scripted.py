@@ -155,15 +155,16 @@ def approach_length(planner: Callable[..., int], tip: np.ndarray, yaw: float,
 
 def equally_good(tip: np.ndarray, yaw: float, needle: tuple,
                  planner: Callable[..., int] | None = None, memo: dict | None = None,
-                 approach: str = "high") -> list[int]:
+                 approach: str = "high", order: tuple | None = None) -> list[int]:
     """The actions after which the demonstrator (or ``planner``, with :func:`plan`'s
     signature) closes the open jaw on the wire as soon as after its own choice; ``needle`` is
     (points, tangents, arc, wire_radius). The moves commute, so this set has several actions
     whenever more than one axis is still off (whatever the tie order). ``memo`` (a dict kept
     for one needle pose) remembers the default planner's decisions (at ``approach``) across
-    calls."""
+    calls; ``order``: its :func:`grasp_order`, when known."""
     if planner is None:
-        order, memo = grasp_order(*needle), {} if memo is None else memo
+        order = grasp_order(*needle) if order is None else order
+        memo = {} if memo is None else memo
 
         def planner(tip, yaw, *state_and_needle):
             key = (*np.round(tip, 6), round(yaw, 9))
@@ -208,8 +209,8 @@ class ScriptedAgent(Agent):
             raise ValueError(f"approach must be one of {', '.join(APPROACHES)}, got "
                              f"{approach!r}")
         self.env, self.approach = env, approach
-        self._memo: tuple[bytes, dict] = (b"", {})  # plan() per state, for one needle pose
-        self._order: tuple[bytes, tuple] = (b"", ())  # grasp_order(), for one needle pose
+        # For the needle pose last seen: its grasp_order() and plan()'s decisions per state.
+        self._pose: tuple[bytes, tuple, dict] = (b"", (), {})
 
     def bind(self, env) -> None:
         self.env = env
@@ -218,25 +219,25 @@ class ScriptedAgent(Agent):
         scene = self.env.unwrapped.scene
         return (*scene.needle_world(), scene.needle.arc_length, scene.needle.wire_radius)
 
-    def _needle_and_order(self) -> tuple[tuple, tuple]:
-        """The needle (:meth:`_needle`) and its :func:`grasp_order`, kept while it lies still
-        (``act`` and ``offset`` of one step share it)."""
+    def _needle_and_order(self) -> tuple[tuple, tuple, dict]:
+        """The needle (:meth:`_needle`), its :func:`grasp_order` and the plan memo, kept while
+        it lies still (``act``, ``offset`` and ``equally_good`` share them)."""
         needle = self._needle()
         pose = needle[0].tobytes()
-        if self._order[0] != pose:
-            self._order = (pose, grasp_order(*needle))
-        return needle, self._order[1]
+        if self._pose[0] != pose:
+            self._pose = (pose, grasp_order(*needle), {})
+        return needle, *self._pose[1:]
 
     def act(self, obs=None) -> int:
         scene = self.env.unwrapped.scene
-        needle, order = self._needle_and_order()
+        needle, order, _ = self._needle_and_order()
         return plan(scene.tip, scene.yaw, scene.jaw_closed, scene.grasped, *needle, order=order,
                     approach=self.approach)
 
     def offset(self) -> np.ndarray:
         """The gripper–needle offset the first half of an episode turns on (:func:`offset`)."""
         scene = self.env.unwrapped.scene
-        needle, order = self._needle_and_order()
+        needle, order, _ = self._needle_and_order()
         return offset(np.asarray(scene.tip, float), float(scene.yaw), needle, order)
 
     def equally_good(self) -> list[int]:
@@ -245,9 +246,6 @@ class ScriptedAgent(Agent):
         scene = self.env.unwrapped.scene
         if scene.jaw_closed or scene.grasped:
             return [self.act()]
-        needle = self._needle()
-        pose = needle[0].tobytes()
-        if self._memo[0] != pose:
-            self._memo = (pose, {})
-        return equally_good(np.asarray(scene.tip, float), float(scene.yaw), needle,
-                            memo=self._memo[1], approach=self.approach)
+        needle, order, memo = self._needle_and_order()
+        return equally_good(np.asarray(scene.tip, float), float(scene.yaw), needle, memo=memo,
+                            approach=self.approach, order=order)
