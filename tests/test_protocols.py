@@ -137,6 +137,10 @@ def test_good_results_file_validates(good_file):
     assert good_file["schema_version"] == 1 and good_file["agent"]["name"] == "random"
     assert {"commit", "dirty"} <= set(good_file["git"])
     assert {"python", "torch", "needlebench"} <= set(good_file["versions"])
+    hw = good_file["hardware"]  # what makes a seed repeat on one machine and not another
+    assert {"cpu_model", "torch_cpu_capability", "cpu_count"} <= set(hw)
+    assert hw["torch_cpu_capability"] in {"NO AVX", "DEFAULT", "AVX2", "AVX512", "ZVECTOR",
+                                          "VSX", "SVE256"}
 
 
 @pytest.mark.parametrize("kind", list(CORRUPTIONS))
