@@ -80,6 +80,7 @@ def test_dagger_labels_are_the_demonstrators_at_the_states_it_visited(tmp_path, 
 @pytest.mark.parametrize("name, overrides", [
     ("bc", None), ("dagger", None),
     ("dagger", {"encoder": "keypoints", "keypoints": "4", "ema": "0.9"}),  # both saved
+    ("bc", {"encoder": "resnet", "frames": "2"}),
 ])
 def test_a_cloner_killed_at_a_mark_and_resumed_gives_the_same_results(tmp_path, monkeypatch,
                                                                        name, overrides):
@@ -134,7 +135,7 @@ def test_spatial_softmax_finds_a_bright_pixel_and_ema_acts_with_averaged_weights
     assert moved and all(moved)  # the average lags the trained weights
     with pytest.raises(ValueError, match="ema must lie in"):
         make_agent("bc", preset="tiny", overrides={"ema": "1"})
-    with pytest.raises(ValueError, match="encoder must be one of conv, keypoints, got 'vit'"):
+    with pytest.raises(ValueError, match="encoder must be one of conv, keypoints, resnet, got 'vit'"):
         make_agent("bc", preset="tiny", overrides={"encoder": "vit"})
 
 

@@ -9,7 +9,7 @@ from typing import Any, Mapping
 
 from ..scripted import APPROACHES
 
-ENCODERS = ("conv", "keypoints")
+ENCODERS = ("conv", "keypoints", "resnet")
 #: Fields added since checkpoints were saved, at the value that behaves as their absence.
 COMPATIBLE_FIELDS = {"encoder": "conv", "keypoints": 32, "ema": 0.0, "aux": 0.0,
                      "approach": "high"}
@@ -25,7 +25,8 @@ class CloningConfig:
     # Network: ``encoder="conv"``, a 4-layer stride-2 CNN (depth, 2·depth, 4·depth, 8·depth);
     # ``"keypoints"``, coordinate channels in, a 2-layer group-normed CNN (2·depth wide, the
     # first of stride 2) and a spatial softmax to ``keypoints`` expected image positions (Levine et al.
-    # 2016, robomimic); then an MLP.
+    # 2016, robomimic); ``"resnet"``, ResNet-18's layout with group norm, ``depth`` wide
+    # (robomimic, Diffusion Policy); then an MLP.
     encoder: str = "conv"
     depth: int = 16
     keypoints: int = 32

@@ -56,6 +56,38 @@ def keypoint_encoder(channels: int, depth: int, keypoints: int) -> nn.Module:
                          nn.Conv2d(d, keypoints, 1), SpatialSoftmax())
 
 
+def _norm(c: int) -> nn.GroupNorm:
+    return nn.GroupNorm(8 if c % 8 == 0 else 1, c)
+
+
+class BasicBlock(nn.Module):
+    """ResNet's basic block with group norm in place of batch norm (Diffusion Policy)."""
+
+    def __init__(self, c_in: int, c_out: int, stride: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False), _norm(c_out),
+                                  nn.ReLU(), nn.Conv2d(c_out, c_out, 3, 1, 1, bias=False),
+                                  _norm(c_out))
+        self.skip = (nn.Identity() if stride == 1 and c_in == c_out else
+                     nn.Sequential(nn.Conv2d(c_in, c_out, 1, stride, bias=False), _norm(c_out)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.relu(self.body(x) + self.skip(x))
+
+
+def resnet_encoder(channels: int, depth: int) -> nn.Module:
+    """ResNet-18's layout for 64 × 64 images, group-normed (robomimic's and Diffusion Policy's
+    encoder, ``depth`` wide where theirs is 64): a 3 × 3 stem of stride 2 (no max-pool), four
+    stages of two basic blocks (depth, 2·depth, 4·depth, 8·depth; strides 1, 2, 2, 2) to a
+    4 × 4 map, flattened as the CNN's is."""
+    widths, layers, c = (depth, 2 * depth, 4 * depth, 8 * depth), [], depth
+    for i, w in enumerate(widths):
+        layers += [BasicBlock(c, w, 1 if i == 0 else 2), BasicBlock(w, w, 1)]
+        c = w
+    return nn.Sequential(nn.Conv2d(channels, depth, 3, 2, 1, bias=False), _norm(depth),
+                         nn.ReLU(), *layers, nn.Flatten())
+
+
 class PolicyNet(nn.Module):
     """Logits over the 9 actions from ``frames`` observations (newest first) and the extras
     (the DSA image's scalars, the previous action)."""
@@ -67,6 +99,9 @@ class PolicyNet(nn.Module):
         if cfg.obs == "dsa" and cfg.encoder == "keypoints":
             self.encoder = keypoint_encoder(3 * cfg.frames, cfg.depth, cfg.keypoints)
             features, extra = 2 * cfg.keypoints, extra + N_SCALARS
+        elif cfg.obs == "dsa" and cfg.encoder == "resnet":
+            self.encoder = resnet_encoder(3 * cfg.frames, cfg.depth)
+            features, extra = 8 * cfg.depth * 4 * 4, extra + N_SCALARS
         elif cfg.obs == "dsa":
             d, c = cfg.depth, 3 * cfg.frames
             self.encoder = nn.Sequential(
