@@ -43,21 +43,20 @@ class Coordinates(nn.Module):
         return torch.cat([x, xs.expand(b, 1, h, w), ys.expand(b, 1, h, w)], 1)
 
 
+def _norm(c: int) -> nn.GroupNorm:
+    return nn.GroupNorm(8 if c % 8 == 0 else 1, c)
+
+
 def keypoint_encoder(channels: int, depth: int, keypoints: int) -> nn.Module:
     """Coordinates in; two 3 × 3 convolutions with group norm, the first of stride 2 (64 →
     32); a 1 × 1 convolution to ``keypoints`` maps; their spatial softmax."""
     d = 2 * depth
 
     def block(c_in: int, stride: int) -> list[nn.Module]:
-        return [nn.Conv2d(c_in, d, 3, stride, 1), nn.GroupNorm(8 if d % 8 == 0 else 1, d),
-                nn.ReLU()]
+        return [nn.Conv2d(c_in, d, 3, stride, 1), _norm(d), nn.ReLU()]
 
     return nn.Sequential(Coordinates(), *block(channels + 2, 2), *block(d, 1),
                          nn.Conv2d(d, keypoints, 1), SpatialSoftmax())
-
-
-def _norm(c: int) -> nn.GroupNorm:
-    return nn.GroupNorm(8 if c % 8 == 0 else 1, c)
 
 
 class BasicBlock(nn.Module):
