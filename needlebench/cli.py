@@ -85,7 +85,8 @@ def _run(args: argparse.Namespace) -> int:
     from .protocols.run_dir import RunOptions
     from .protocols.runner import train
 
-    options = RunOptions(args.device, args.threads, args.checkpoint_every, args.eval_workers)
+    options = RunOptions(args.device, args.threads, args.checkpoint_every, args.eval_workers,
+                         args.until, args.continue_from)
     path = train(args.agent, args.task, args.protocol, args.seed, args.out, preset=args.preset,
                  overrides=parse_set(args.set), options=options)
     return _report(path)
@@ -250,6 +251,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--eval-workers", type=_count(1), default=1, metavar="N",
                    help="processes for the evaluations at marks, one torch thread each "
                         "(default 1: in the training process)")
+    r.add_argument("--until", type=_count(1), default=None, metavar="STEP",
+                   help="stop at this evaluation mark, before the protocol's end: the results "
+                        "file (<run>-at<STEP>.json) says it stopped there; the same command "
+                        "with a later --until (or none) carries on from it")
+    r.add_argument("--from", dest="continue_from", type=_path, default=None, metavar="RUN_DIR",
+                   help="carry on a run folder of a shorter protocol that begins as this one "
+                        "(paper-early into paper-train), of the same agent, config, task and "
+                        "seed, instead of starting from step 0")
     _torch_arguments(r)
     r.set_defaults(func=_run)
 

@@ -51,6 +51,10 @@ class Agent(ABC):
     obs_mode: str = "state"
     h_clutch: int = 0
     preset: str = "default"
+    #: Whether training for fewer steps is exactly the first steps of a longer run (the step
+    #: budget is only the training loop's bound), so a run can be carried on into a longer
+    #: protocol that begins as its own (``needlebench run --from``).
+    prefix_stable: bool = False
 
     def __init__(self, seed: int = 0) -> None:
         self.seed = seed

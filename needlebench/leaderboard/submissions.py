@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 from ..agents.outside import outside_origin
 from ..atomic import write_atomic
+from ..protocols.specs import PROTOCOLS
 from ..protocols.supervision import LABELS, supervision
 from ..tasks.registry import version_of
 from .checks import check_bytes, episodes_key, read_capped
@@ -48,19 +49,21 @@ class RowKey(NamedTuple):
     overrides: str  # overrides_text
     supervision: str  # protocols.supervision: recorded, else by the agent's name and config
     origin: str = ""  # an outside agent's distribution and version (origin_text); ours: ""
+    stopped: str = ""  # stopped_text: a run stopped before its protocol's end; else ""
 
     @property
     def variant(self) -> str:
-        """The preset and overrides as the row's label shows them: ``small; batch=16``."""
-        return f"{self.preset}; {self.overrides}" if self.overrides else self.preset
+        """The preset, overrides and early stop as the row's label shows them:
+        ``small; batch=16; stopped at 20k of 140k``."""
+        return "; ".join(p for p in (self.preset, self.overrides, self.stopped) if p)
 
-    def order(self) -> tuple[int, int, str, str, str, str, str, str]:
+    def order(self) -> tuple[int, int, str, str, str, str, str, str, str]:
         """Newest task version first (v1's rows, then v0's, never mixed), then supervision in
         :data:`~needlebench.protocols.supervision.LABELS` order (unknown last), protocol, task,
         agent, preset and overrides."""
         rank = LABELS.index(self.supervision) if self.supervision in LABELS else len(LABELS)
         return (-version_of(self.task), rank, self.protocol, self.task, self.agent,
-                self.preset, self.overrides, self.origin)
+                self.preset, self.overrides, self.origin, self.stopped)
 
 
 @dataclass(frozen=True)
@@ -78,11 +81,22 @@ class Record:
         """The key of this run's table row."""
         d = self.data
         return RowKey(d["protocol"], d["task"]["id"], d["agent"]["name"], d["agent"]["preset"],
-                      overrides_text(d), supervision(d["agent"]), origin_text(d))
+                      overrides_text(d), supervision(d["agent"]), origin_text(d), stopped_text(d))
 
     @property
     def seed(self) -> int:
         return self.data["seeds"]["train"]
+
+
+def stopped_text(data: dict) -> str:
+    """``stopped at 20k of 140k`` for a run stopped before its protocol's end; else ""."""
+    if "stopped_at" not in data:
+        return ""
+    return f"stopped at {_k(data['stopped_at'])} of {_k(PROTOCOLS[data['protocol']].train_steps)}"
+
+
+def _k(steps: int) -> str:
+    return f"{steps // 1000}k" if steps % 1000 == 0 else str(steps)
 
 
 def origin_text(data: dict) -> str:

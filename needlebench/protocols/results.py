@@ -65,15 +65,21 @@ def summary(evaluations: list[dict]) -> dict:
 
 def build(protocol: str, task: str, agent: dict, train_seed: int, eval_seeds: list[int],
           evaluations: list[dict], wall_time_s: float, env: dict | None = None,
-          checkpoint: dict | None = None) -> dict:
+          checkpoint: dict | None = None, stopped_at: int | None = None,
+          continued_from: dict | None = None) -> dict:
     """A results object; ``env`` is :func:`environment` taken when the run started,
-    ``checkpoint`` the evaluated checkpoint's :func:`~.digest.checkpoint_digest` (optional)."""
+    ``checkpoint`` the evaluated checkpoint's :func:`~.digest.checkpoint_digest` (optional),
+    ``stopped_at`` the mark a training run stopped at before its protocol's end (``run
+    --until``), ``continued_from`` the shorter run it was carried on from (``run --from``)."""
+    extra = {"stopped_at": stopped_at} if stopped_at else {}
+    if continued_from:
+        extra["continued_from"] = continued_from
     return {
         "schema_version": SCHEMA_VERSION, "protocol": protocol,
         "task": {"id": task, "version": task.rsplit("-", 1)[-1]},
         "agent": agent, **({"checkpoint": checkpoint} if checkpoint else {}),
         "seeds": {"train": train_seed, "eval": eval_seeds},
-        "evaluations": evaluations, "summary": summary(evaluations),
+        "evaluations": evaluations, "summary": summary(evaluations), **extra,
         "wall_time_s": round(wall_time_s, 3), **(env or environment()),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
@@ -192,16 +198,16 @@ def _problems(data: Any) -> list[str]:
             found.append(f"seeds.eval are not protocol {spec.id!r}'s evaluation seeds for "
                          f"seeds.train {train} ({expect[0]} .. {expect[-1]}, in order)")
         if spec.trains:
-            steps = [ev["step"] for ev in evals]
-            if steps != spec.eval_steps()[:len(steps)] or len(steps) != len(spec.eval_steps()):
-                found.append(f"evaluation steps {_cut(str(steps))} do not follow protocol "
-                             f"{spec.id!r} (every {spec.eval_every} up to {spec.train_steps})")
+            found.extend(_steps_problems(data, spec))
             if any(ev["task"] != task for ev in evals):
                 found.append(f"a training protocol evaluates on its task {task!r} only")
         elif sorted(ev["task"] for ev in evals) != sorted(
                 wanted := spec.tasks_for(task if task in TASKS else DEFAULT_TASK)):
             found.append(f"protocol {spec.id!r} evaluates on {list(wanted)}, "
                          f"the file has {_cut(str([ev['task'] for ev in evals]))}")
+        elif "stopped_at" in data or "continued_from" in data:
+            found.append(f"protocol {spec.id!r} evaluates a checkpoint: a file of it is never "
+                         "stopped early or continued")
         if any(ev["n_episodes"] != spec.eval_episodes for ev in evals):
             found.append(f"protocol {spec.id!r} needs {spec.eval_episodes} episodes per evaluation")
     if not found:
@@ -209,6 +215,30 @@ def _problems(data: Any) -> list[str]:
         for key, value in expect.items():
             if not _close(data["summary"][key], value):
                 found.append(f"summary.{key} is {data['summary'][key]} but the episodes give {value}")
+    return found
+
+
+def _steps_problems(data: dict, spec: Any) -> list[str]:
+    """A training file's marks are its protocol's, up to its end or to ``stopped_at`` (a mark
+    before the end); ``continued_from`` names a protocol that begins this one, no longer."""
+    found, marks = [], spec.eval_steps()
+    end = data.get("stopped_at", spec.train_steps)
+    if "stopped_at" in data and end not in marks[:-1]:
+        found.append(f"stopped_at {end} is not a mark of protocol {spec.id!r} before its end "
+                     f"({spec.train_steps})")
+        end = spec.train_steps
+    steps = [ev["step"] for ev in data["evaluations"]]
+    wanted = [m for m in marks if m <= end]
+    if steps != wanted:
+        upto = f"stopped at {end}" if end < spec.train_steps else f"up to {spec.train_steps}"
+        found.append(f"evaluation steps {_cut(str(steps))} do not follow protocol {spec.id!r} "
+                     f"(every {spec.eval_every}, {upto})")
+    origin = data.get("continued_from")
+    if origin is not None:
+        short = PROTOCOLS.get(origin["protocol"])
+        if short is None or not short.begins(spec) or origin["step"] > min(short.train_steps, end):
+            found.append(f"continued_from: protocol {origin['protocol']!r} at step "
+                         f"{origin['step']} is not a beginning of {spec.id!r}")
     return found
 
 

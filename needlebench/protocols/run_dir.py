@@ -64,15 +64,19 @@ PROGRESS = "progress.json"
 class RunOptions:
     """How a run runs, none of it part of its identity: the torch ``device`` and CPU
     ``threads``, a checkpoint every ``checkpoint_every`` steps between marks (None: at marks
-    only), ``eval_workers`` processes for the marks' evaluations (1: in the run's process)."""
+    only), ``eval_workers`` processes for the marks' evaluations (1: in the run's process),
+    ``until`` a mark to stop at before the protocol's end (its results file says so), and
+    ``continue_from`` a run folder of a shorter protocol this one begins as (:mod:`.continuation`)."""
 
     device: str | None = None
     threads: int | None = None
     checkpoint_every: int | None = None
     eval_workers: int = 1
+    until: int | None = None
+    continue_from: str | None = None
 
     def __post_init__(self) -> None:
-        for key in ("threads", "checkpoint_every", "eval_workers"):
+        for key in ("threads", "checkpoint_every", "eval_workers", "until"):
             value = getattr(self, key)
             if value is None and key != "eval_workers":
                 continue

@@ -30,6 +30,7 @@ from ..rollout import rollout
 from ..tasks.registry import TASKS
 from ..tasks.wrappers import make_env
 from . import results
+from .continuation import carry_on, recorded
 from .digest import checkpoint_digest
 from .environment import environment
 from .guard import AgentError, StepCount, checked_act, checked_reset, raised
@@ -126,7 +127,8 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     own default. ``overrides`` change hyperparameters of the preset (``--set key=value``).
     ``progress``: None shows a bar on a terminal and phase lines always; False is silent.
     ``options`` (:class:`~.run_dir.RunOptions`): device, threads, checkpoints between marks,
-    evaluation workers; none of it is part of the run's identity.
+    evaluation workers, a mark to stop at, a shorter run to carry on; none of it is part of
+    the run's identity.
     """
     options = options or RunOptions()
     spec = protocol if isinstance(protocol, Protocol) else get_protocol(protocol)
@@ -134,6 +136,9 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
         raise ValueError(f"protocol {spec.id!r} evaluates a checkpoint: use `needlebench eval`")
     check_task_and_seed(task, seed)
     check_device(options.device)
+    if options.until is not None and options.until not in spec.eval_steps():
+        raise ValueError(f"--until {options.until} is not a mark of {spec.id!r} (every "
+                         f"{spec.eval_every} steps up to {spec.train_steps})")
     run = resolve(agent_name, preset, overrides, protocol_preset=spec.preset, seed=seed,
                   task=task, protocol=spec.id, device=options.device, threads=options.threads)
     workers = check_workers(options.eval_workers, spec.eval_episodes)
@@ -142,7 +147,9 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     agent = build(run)
     folder = RunDir(out / run_dir_name(run))
     with folder.lock():
-        return _train(run, agent, spec, out, folder, progress, options.checkpoint_every, workers)
+        origin = (carry_on(options.continue_from, folder, run, agent, spec)
+                  if options.continue_from else recorded(folder))
+        return _train(run, agent, spec, out, folder, progress, options, workers, origin)
 
 
 def _set_threads(threads: int | None) -> None:
@@ -152,13 +159,23 @@ def _set_threads(threads: int | None) -> None:
         torch.set_num_threads(threads)
 
 
+class _Stopped(BaseException):
+    """Raised by the runner's callback at ``--until``, through the agent's loop (which an
+    agent catching ``Exception`` cannot swallow)."""
+
+
 def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, folder: RunDir,
-           progress: bool | None, checkpoint_every: int | None, eval_workers: int) -> Path:
+           progress: bool | None, options: RunOptions, eval_workers: int,
+           origin: dict | None) -> Path:
     """The protocol's loop: train, evaluate at its marks, checkpoint; resumed from the run
-    folder's last checkpoint (:meth:`RunDir.resume`)."""
-    task, seed = run.task, run.seed
+    folder's last checkpoint (:meth:`RunDir.resume`); ended at ``options.until``'s mark, the
+    agent's loop none the wiser (so the run is exactly the protocol's, up to there)."""
+    task, seed, checkpoint_every = run.task, run.seed, options.checkpoint_every
+    until = options.until or spec.train_steps
     resumed = folder.resume(agent, run)
     start, evaluations = resumed.step, list(resumed.evaluations)
+    if start > until:
+        raise ValueError(f"{str(folder.path)!r} is at step {start}, past --until {until}")
     run_env = _resumed(resumed.environment, start) if resumed.environment else environment()
     make_env = env_factory(task, agent)
     eval_env = make_env()
@@ -196,14 +213,20 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, folder: RunD
                  "agent": run.config_hash, "environment": run_env}
         folder.save(agent, run, state, step=step, commit=run_env.get("git", {}).get("commit"))
         results.write_json(folder.progress_copy, state)  # for watchers (a sweep)
+        if step == until < spec.train_steps:
+            raise _Stopped
         return step in marks
 
     stack = contextlib.ExitStack()  # the evaluation workers, if any, end with the run
     pool = stack.enter_context(Pool(eval_workers, run.device)) if eval_workers > 1 else None
     try:
         with stack:
-            _call_train(run, agent, make_env, spec, callback, folder.path, start)
-        count.finished()
+            if start < until or until == spec.train_steps:
+                _call_train(run, agent, make_env, spec, callback, folder.path, start)
+        if until == spec.train_steps:
+            count.finished()
+    except _Stopped:
+        pass
     except KeyboardInterrupt:
         bar.close()
         done = folder.saved().get("step", 0)
@@ -215,10 +238,13 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, folder: RunD
         bar.close()
     commit = run_env.get("git", {}).get("commit")
     final = folder.checkpoint
+    stopped = until if until < spec.train_steps else None
     data = results.build(spec.id, task, _agent_record(run, agent, commit=commit), seed, seeds,
                          evaluations, time.perf_counter() - t0, run_env,
-                         checkpoint_digest(final) if final.is_dir() else None)
-    return _write_results(out / f"{folder.path.name}.json", data)
+                         checkpoint_digest(final) if final.is_dir() else None,
+                         stopped_at=stopped, continued_from=origin)
+    name = folder.path.name + (f"-at{stopped}" if stopped else "")
+    return _write_results(out / f"{name}.json", data)
 
 
 def _call_train(run: RunConfig, agent: Agent, make_env, spec: Protocol, callback, run_dir: Path,

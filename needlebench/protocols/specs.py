@@ -33,6 +33,14 @@ class Protocol:
         """The env steps at which a training protocol evaluates."""
         return list(range(self.eval_every, self.train_steps + 1, self.eval_every))
 
+    def begins(self, longer: Protocol) -> bool:
+        """Whether this protocol's run is the beginning of ``longer``'s: both train, with the
+        same marks, evaluation episodes and demonstrations, this one no longer."""
+        return (self.trains and longer.trains and self.eval_every == longer.eval_every
+                and self.eval_episodes == longer.eval_episodes
+                and self.demo_steps == longer.demo_steps
+                and self.train_steps <= longer.train_steps)
+
     def tasks_for(self, task: str) -> tuple[str, ...]:
         """An evaluation-only protocol's tasks in the version of ``task`` (the training task):
         a checkpoint trained on a ``-v1`` task is evaluated on ``-v1`` tasks."""

@@ -41,6 +41,8 @@ log = logging.getLogger(__name__)
 class Dreamer(Agent):
     """DreamerfD (``cfg.demos``, ``cfg.bc``) or plain DreamerV2, per its config."""
 
+    prefix_stable = True  # train's step budget is only its loop's bound
+
     def __init__(self, cfg: DreamerConfig, name: str = "dreamerfd", seed: int = 0,
                  device: str | None = None) -> None:
         super().__init__(seed)
