@@ -95,6 +95,12 @@ class Agent(ABC):
         (directory / "agent.json").write_text(json.dumps({"agent": self.name,
                                                          "config": self.config()}))
 
+    def save_acting(self, directory: str | os.PathLike) -> None:
+        """What ``act`` needs and nothing more (no optimiser, no replay, no critic), as data,
+        for a checkpoint shipped with a leaderboard row; ``load`` reads it back for
+        evaluation (not for training). Default: everything ``save`` writes."""
+        self.save(directory)
+
     def load(self, directory: str | os.PathLike) -> None:
         check_checkpoint(Path(directory), self.name)
 

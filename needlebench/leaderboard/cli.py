@@ -82,9 +82,16 @@ def _verify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ship(args: argparse.Namespace) -> int:
+    from .shipped import ship
+
+    print(ship(args.file, args.checkpoint, args.dir))
+    return 0
+
+
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``leaderboard`` with ``submit``, ``build``, ``validate`` and ``verify`` to a CLI's
-    subparsers."""
+    """Add ``leaderboard`` with ``submit``, ``build``, ``validate``, ``verify`` and ``ship`` to a
+    CLI's subparsers."""
     lb = subparsers.add_parser("leaderboard", help="submit results, check and build the pages")
     sub = lb.add_subparsers(dest="leaderboard_command", required=True)
     s = sub.add_parser("submit", help="check a results file and add it to the submissions")
@@ -102,7 +109,10 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     r = sub.add_parser("verify", help="replay a results file's episodes from its checkpoint and "
                        "record that they match")
     r.add_argument("file", help="a results file (a submission, for a record to be written)")
-    r.add_argument("--checkpoint", required=True, help="the checkpoint the file evaluated")
+    r.add_argument("--checkpoint", default=None,
+                   help="the checkpoint the file evaluated, or the acting weights shipped for "
+                        "it (default: those shipped in <dir>/checkpoints, found by the file's "
+                        "recorded digest)")
     r.add_argument("--episodes", type=int, default=10,
                    help="episodes to replay, drawn from the file across its tasks (default 10)")
     r.add_argument("--dir", default="leaderboard", help="leaderboard folder")
@@ -117,3 +127,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
                    help="processes replaying the episodes (default: the cores, capped by the "
                         "episodes; 1: this process)")
     r.set_defaults(func=_verify)
+    p = sub.add_parser("ship", help="add the acting weights of a results file's checkpoint to "
+                       "<dir>/checkpoints, where verify finds them by the file's digest")
+    p.add_argument("file", help="a results file that records its checkpoint's digest")
+    p.add_argument("--checkpoint", required=True, help="the checkpoint the file evaluated")
+    p.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    p.set_defaults(func=_ship)

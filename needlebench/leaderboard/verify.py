@@ -2,7 +2,9 @@
 
 The checkpoint must be the one the file names (its :mod:`digest
 <needlebench.protocols.digest>`; a file written before results carried one names none, and
-only the replay ties it to the checkpoint: its record says so with ``"checkpoint": null``).
+only the replay ties it to the checkpoint: its record says so with ``"checkpoint": null``), or
+the acting weights shipped for it (:mod:`.shipped`, found by that digest when no checkpoint is
+given; the replay ties them to the file).
 The agent is rebuilt from the checkpoint alone and replays K of the file's episodes at the
 checkpoint's step (a training run keeps its last mark's checkpoint),
 drawn by a stream seeded by the file's SHA-256, spread over its tasks. Success and length must
@@ -27,6 +29,7 @@ from ..atomic import write_atomic
 from ..protocols.digest import checkpoint_digest
 from ..protocols.environment import environment
 from .checks import check_bytes, read_capped
+from .shipped import CHECKPOINTS, acting_of, find
 from .submissions import SUBMISSIONS, canonical_name
 from .verified import RECORD_SCHEMA, RETURN_TOLERANCE, VERIFICATIONS
 
@@ -112,11 +115,37 @@ def _rebuild(data: dict, checkpoint: Path, device: str | None, trust_code: bool)
     return agent, step, {"entry": origin["entry"], "source_sha256": now}
 
 
-def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int = 10,
+def _checkpoint_for(data: dict, file: Path, checkpoint: str | os.PathLike | None,
+                    dir: str | os.PathLike) -> tuple[Path, dict]:
+    """(the checkpoint to replay, its digest): the one given, else the one shipped in ``dir``
+    for the file's recorded digest; :class:`Mismatch` when it is neither the file's nor cut
+    from it."""
+    recorded = data.get("checkpoint")
+    if checkpoint is None:
+        if recorded is None:
+            raise ValueError(f"{file.name} records no checkpoint digest: give --checkpoint")
+        found = find(dir, recorded)
+        if found is None:
+            raise ValueError(f"no checkpoint shipped in {str(Path(dir) / CHECKPOINTS)!r} for "
+                             f"{file.name}'s digest {recorded['sha256'][:16]}…: give --checkpoint")
+        checkpoint = found
+    checkpoint = Path(checkpoint)
+    digest = checkpoint_digest(checkpoint)
+    if recorded is not None and digest != recorded and acting_of(checkpoint) != recorded:
+        raise Mismatch(f"checkpoint {str(checkpoint)!r} has digest {digest['sha256'][:16]}… "
+                       f"({digest['files']} files); {file.name} names "
+                       f"{recorded['sha256'][:16]}… ({recorded['files']} files): not the "
+                       "checkpoint it evaluated, nor shipped for it")
+    return checkpoint, digest
+
+
+def verify(file: str | os.PathLike, checkpoint: str | os.PathLike | None = None,
+           episodes: int = 10,
            dir: str | os.PathLike = "leaderboard", device: str | None = None,
            trust_code: bool = False, workers: int | None = 1,
            threads: int | None = None) -> Verified:
-    """Replay ``episodes`` of ``file``'s episodes from ``checkpoint`` (see the module), in
+    """Replay ``episodes`` of ``file``'s episodes from ``checkpoint`` (None: the one shipped
+    in ``dir`` for the file's digest; see the module), in
     ``workers`` processes with ``threads`` torch threads each, as ``needlebench eval`` plays
     them (:mod:`~needlebench.protocols.parallel`; one worker: this process).
 
@@ -131,19 +160,14 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int
     from ..protocols.parallel import check_workers, play
     from ..protocols.runner import check_device
 
-    file, checkpoint = Path(file), Path(checkpoint)
+    file = Path(file)
     if not file.is_file():
         raise ValueError(f"{str(file)!r} is not a results file")
     if episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {episodes}")
     check_device(device)
     data, sha = _read(file)
-    digest = checkpoint_digest(checkpoint)
-    if "checkpoint" in data and digest != data["checkpoint"]:
-        raise Mismatch(f"checkpoint {str(checkpoint)!r} has digest {digest['sha256'][:16]}… "
-                       f"({digest['files']} files); {file.name} names "
-                       f"{data['checkpoint']['sha256'][:16]}… ({data['checkpoint']['files']} "
-                       "files): not the checkpoint it evaluated")
+    checkpoint, digest = _checkpoint_for(data, file, checkpoint, dir)
     agent, step, code = _rebuild(data, checkpoint, device, trust_code)
     picked = draw(data, sha, step, episodes)
     if not picked:

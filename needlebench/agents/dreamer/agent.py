@@ -20,14 +20,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ...atomic import atomic_path
 from ...seeds import acting_stream, demo_seed, episode_key, training_seed
 from ...tasks.actions import N_ACTIONS
-from ...untrusted import load_torch
 from ..base import Agent, Callback, EnvFactory, check_checkpoint, same_config
 from ..collector import Collector, executed_action
 from ..demos import collect_demos
 from ..replay import Replay, observation_arrays
+from . import checkpoint
 from .behavior import ActorCritic
 from .config import COMPATIBLE_FIELDS, DreamerConfig, supervision
 from .nets import scale_image
@@ -57,6 +56,7 @@ class Dreamer(Agent):
         self._resume_episodes: int | None = None  # replay episodes of the loaded checkpoint
         self._state = None  # acting state: (latent, previous action, step)
         self._key = 0  # the evaluation episode's key (seeds its samples)
+        self._acting_only = False  # loaded from save_acting's weights: acts, never trains
 
     def config(self) -> dict:
         return self.cfg.to_dict()
@@ -206,6 +206,9 @@ class Dreamer(Agent):
         finished after the checkpoint, or by an attempt that never reached one, are dropped, so
         a run never learns from more environment steps than it counts.
         """
+        if self._acting_only:
+            raise ValueError(f"agent {self.name!r} holds acting weights only (a shipped "
+                             "checkpoint): it evaluates, but cannot train or resume")
         cfg = self.cfg
         run_dir = Path(run_dir)
         replay = self._replay = Replay(run_dir / "replay")
@@ -267,35 +270,16 @@ class Dreamer(Agent):
 
     def save(self, directory: Path) -> None:
         super().save(directory)
-        ac = self.ac
-        state = {
-            "wm": self.wm.state_dict(), "actor": ac.actor.state_dict(),
-            "critic": ac.critic.state_dict(), "slow_critic": ac.slow_critic.state_dict(),
-            "opt_model": self.wm.opt.state_dict(), "opt_actor": ac.opt_actor.state_dict(),
-            "opt_critic": ac.opt_critic.state_dict(), "updates": ac.updates, "seed": self.seed,
-            "replay_episodes": self._replay.n_episodes if self._replay is not None else 0,
-            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-        }
-        with atomic_path(Path(directory) / "model.pt") as tmp:
-            torch.save(state, tmp)
+        checkpoint.write(Path(directory), checkpoint.training_state(self))
+
+    def save_acting(self, directory: Path) -> None:
+        """The encoder, RSSM and actor, all that :meth:`act` reads (:mod:`.checkpoint`)."""
+        super().save(directory)
+        checkpoint.write(Path(directory), checkpoint.acting_state(self))
 
     def load(self, directory: Path) -> None:
         info = check_checkpoint(directory, self.name)
         if not same_config(self.cfg.to_dict(), info.get("config") or {}, self.compatible_fields()):
             raise ValueError(f"checkpoint {str(directory)!r} was trained with another config "
                              f"(preset {info.get('config', {}).get('preset')!r})")
-        path = Path(directory) / "model.pt"
-        ac = self.ac
-        modules = {"wm": self.wm, "actor": ac.actor, "critic": ac.critic,
-                   "slow_critic": ac.slow_critic, "opt_model": self.wm.opt,
-                   "opt_actor": ac.opt_actor, "opt_critic": ac.opt_critic}
-        state = load_torch(path, self.device)  # tensors and plain data only
-        try:
-            for key, module in modules.items():
-                module.load_state_dict(state[key])
-            ac.updates, self.seed = int(state["updates"]), int(state["seed"])
-            self._resume_episodes = state.get("replay_episodes")
-            self.rng.bit_generator.state = state["rng"]
-            torch.set_rng_state(state["torch_rng"])
-        except Exception as exc:  # a file of other shapes or keys: one clear line
-            raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
+        self._acting_only = checkpoint.restore(self, Path(directory))
