@@ -9,7 +9,8 @@ From the code and the committed data, never typed by hand:
 - ``agents/<name>.md``: one page per agent of ``needlebench.agents.registry.AGENTS`` (presets,
   settable keys, supervision) with its leaderboard rows (``leaderboard/submissions``, through
   ``needlebench.leaderboard.tables``) and the command that reproduces each;
-- ``leaderboard/index.md``: the leaderboard page itself (``needlebench.leaderboard.pages``);
+- ``leaderboard/index.md``: the leaderboard page itself (``needlebench.leaderboard.pages``), and
+  ``leaderboard/paper.md``, the paper's table beside needlebench's (``.paper_table``);
 - the ``<!-- gen:NAME -->`` markers of the hand-written pages (protocols table, results
   schema, ...), and ``SUMMARY.md`` (the navigation).
 """
@@ -419,6 +420,7 @@ for path, content in board.items():
         with mkdocs_gen_files.open(f"leaderboard/{'board.html' if path == 'index.html' else path}",
                                    "wb") as f:
             f.write(content)
+write("leaderboard/paper.md", board["paper.md"].decode())
 with mkdocs_gen_files.open("leaderboard/screenshot.png", "wb") as f:
     f.write((BOARD / "screenshot.png").read_bytes())
 
@@ -458,6 +460,7 @@ SUMMARY = ["* [Home](index.md)",
            "* [Protocols and results](protocols.md)",
            "* [Sweeps](sweeps.md)",
            "* Leaderboard", "    * [Tables](leaderboard/index.md)",
+           "    * [The paper's table](leaderboard/paper.md)",
            "    * [Submit and verify](submit.md)",
            "* [Speed](speed.md)",
            "* [Your agent](your-agent.md)",

@@ -1,4 +1,5 @@
-"""The leaderboard's pages: ``README.md``, ``index.html`` and ``figures/*.svg`` from submissions.
+"""The leaderboard's pages: ``README.md``, ``index.html``, ``figures/*.svg`` and ``paper.md`` (the
+paper's table, :mod:`.paper_table`) from submissions.
 
 :func:`render` gives every file's bytes, :func:`build` writes them (or checks them). The page's
 style sheet, sorting script and HTML skeleton are the package files in ``static/``.
@@ -17,7 +18,7 @@ from string import Template
 from ..agents.base import SUPERVISION
 from ..atomic import write_atomic
 from ..protocols.specs import PROTOCOLS
-from . import reported
+from . import paper_table, reported
 from .cells import BOOTSTRAP_REPS, BOOTSTRAP_SEED, REFERENCE, groups
 from .figures import EMA, bar_figure, curve_figure
 from .submissions import Record, load_submissions
@@ -138,6 +139,7 @@ def render(records: list[Record]) -> dict[str, bytes]:
             md += [note, ""]
             body.append(f'<p class="note">{html.escape(note)}</p>')
     files["README.md"] = "\n".join(md).encode()
+    files["paper.md"] = paper_table.markdown(records).encode()
     files["index.html"] = _page(body).encode()
     return files
 

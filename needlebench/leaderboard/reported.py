@@ -42,3 +42,14 @@ CURVE: tuple[tuple[int, float], ...] = (
 def curve_until(steps: int) -> tuple[tuple[int, float], ...]:
     """The authors' curve up to ``steps`` environment steps."""
     return tuple((s, v) for s, v in CURVE if s <= steps)
+
+#: The performance study: DreamerfD "converged after 134k training timesteps, reaching 80%".
+CONVERGED_AT = 134_000
+#: The robustness study at η = 0.5: "the reduction in success rate was 19% compared to our
+#: baseline (η = 0)"; the paper gives no η = 0.5 value beside it.
+NOISE50_DROP = 0.19
+#: The ablation study (a figure of curves; the text gives no values): each ablation learns
+#: below DreamerfD ("significantly" for No BC and No Actor Grad).
+ABLATIONS = {"dreamerfd-no-bc": "No BC", "dreamerfd-no-actor-grad": "No Actor Grad",
+             "dreamerfd-no-dsa": "No DSA", "dreamerfd-no-clutch": "No Virtual Clutch"}
+ABLATION_RESULT = "below DreamerfD (curves in the paper's ablation figure, no values given)"
