@@ -210,7 +210,10 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _torch_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--device`` and ``--threads``, for the commands that run an agent."""
+    """``--device``, ``--threads`` and ``--act-timeout``, for the commands that run an agent."""
+    from .protocols.watchdog import timeout_argument
+
+    timeout_argument(parser)
     parser.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     parser.add_argument("--threads", type=_count(1), default=None,
                         help="torch CPU threads (default: torch's own, one per core)")
@@ -334,11 +337,16 @@ def main(argv: list[str] | None = None) -> int:
     if task is not None and task not in gym.registry:
         return _fail(f"unknown task {task!r} (see `needlebench list`)")
     from .protocols.parallel import WorkerError
+    from .protocols.watchdog import act_limit, stop_signals
 
     try:
-        return args.func(args)
+        with stop_signals(), act_limit(getattr(args, "act_timeout", None)):
+            return args.func(args)
     except ValueError as exc:  # bad input found by the library: one line, no traceback
         return _fail(str(exc))
+    except KeyboardInterrupt:
+        print("\nneedlebench: interrupted: no results file written", file=sys.stderr)
+        return 130
     except WorkerError as exc:  # an evaluation worker raised or died: the episode, one line
         print(f"needlebench: {exc}", file=sys.stderr)
         return 1

@@ -9,6 +9,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from ..protocols.watchdog import timeout_argument
+
+DEFAULT_DIR = "leaderboard"
 
 # The page and statistics modules (matplotlib, scipy) are imported by the commands that use
 # them, so that building the console script's parser stays fast.
@@ -17,6 +22,11 @@ import sys
 def _submit(args: argparse.Namespace) -> int:
     from .submissions import Rejected, submit
 
+    if args.dir is None:  # the default: the checkout's folder, never one made here
+        if not Path(DEFAULT_DIR).is_dir():
+            raise ValueError(f"no {DEFAULT_DIR}/ folder in {str(Path.cwd())!r}: run from the "
+                             "repository root or name the leaderboard folder with --dir")
+        args.dir = DEFAULT_DIR
     try:
         print(submit(args.file, args.dir))
     except Rejected as exc:
@@ -89,15 +99,17 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     sub = lb.add_subparsers(dest="leaderboard_command", required=True)
     s = sub.add_parser("submit", help="check a results file and add it to the submissions")
     s.add_argument("file")
-    s.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    s.add_argument("--dir", default=None,
+                   help="leaderboard folder, created if missing (default: ./leaderboard, which "
+                        "must exist: the repository's)")
     s.set_defaults(func=_submit)
     b = sub.add_parser("build", help="regenerate README.md, index.html and figures/")
     b.add_argument("--check", action="store_true",
                    help="write nothing; fail if the pages are not what the submissions give")
-    b.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    b.add_argument("--dir", default=DEFAULT_DIR, help="leaderboard folder")
     b.set_defaults(func=_build)
     v = sub.add_parser("validate", help="list every problem of every submission")
-    v.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    v.add_argument("--dir", default=DEFAULT_DIR, help="leaderboard folder")
     v.set_defaults(func=_validate)
     r = sub.add_parser("verify", help="replay a results file's episodes from its checkpoint and "
                        "record that they match")
@@ -105,7 +117,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--checkpoint", required=True, help="the checkpoint the file evaluated")
     r.add_argument("--episodes", type=int, default=10,
                    help="episodes to replay, drawn from the file across its tasks (default 10)")
-    r.add_argument("--dir", default="leaderboard", help="leaderboard folder")
+    r.add_argument("--dir", default=DEFAULT_DIR, help="leaderboard folder")
     r.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     r.add_argument("--trust-code", action="store_true",
                    help="rebuild an outside agent (a plugin's row): this imports and runs its "
@@ -113,6 +125,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
                         "row is refused")
     r.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (of each worker: default 1)")
+    timeout_argument(r)
     r.add_argument("--workers", type=int, default=None,
                    help="processes replaying the episodes (default: the cores, capped by the "
                         "episodes; 1: this process)")

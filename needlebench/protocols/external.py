@@ -23,6 +23,7 @@ from ..agents import outside
 from ..agents.base import SUPERVISION, Agent
 from ..agents.registry import resolve, spec_of
 from ..agents.run_config import RunConfig
+from ..atomic import check_new
 from ..tasks.registry import DEFAULT_TASK
 from ..untrusted import NAME
 from . import results
@@ -35,6 +36,7 @@ from .runner import _agent_record, _set_threads, _write_results, check_task_and_
 from .specs import get_protocol
 
 EXTERNAL = "external"  # the training protocol in the names of files of policies trained elsewhere
+AFTER_TRAINING = "after-training"  # the suffix of a file of marks evaluated afterwards
 
 
 def _evaluations(agent: Agent, step: int, tasks: tuple[str, ...], seeds: list[int]) -> list[dict]:
@@ -60,6 +62,9 @@ def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
                   device=device, threads=threads)
     directory = Path(checkpoint)
     out = check_out_dir(out)
+    name = run_name(run.agent, task, EXTERNAL, seed, run.config_hash if run.overrides else None,
+                    spec.id)
+    path = check_new(out / f"{name}.json")
     _set_threads(threads)
     loaded = checked_load(spec_of(run).build(run), directory)
     digest = checkpoint_digest(directory)
@@ -68,9 +73,7 @@ def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
     data = results.build(spec.id, task, _agent_record(run, loaded, trained_steps,
                                                       env["git"]["commit"]),
                          seed, seeds, evaluations, time.perf_counter() - t0, env, digest)
-    name = run_name(run.agent, task, EXTERNAL, seed, run.config_hash if run.overrides else None,
-                    spec.id)
-    return _write_results(out / f"{name}.json", data)
+    return _write_results(path, data)
 
 
 def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathLike = "runs", *,
@@ -94,23 +97,26 @@ def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathL
         raise ValueError(f"no checkpoint for {len(missing)} of the {len(dirs)} marks of "
                          f"{spec.id!r}, first {missing[0]!r}")
     out = check_out_dir(out)
+    name = run_name(run.agent, task, spec.id, seed, run.config_hash if run.overrides else None,
+                    AFTER_TRAINING)  # never the name of the run that saved the marks
+    path = check_new(out / f"{name}.json")
     _set_threads(threads)
     seeds, t0, env, evaluations = spec.eval_seeds(seed), time.perf_counter(), environment(), []
     for step, directory in dirs.items():
         loaded = checked_load(spec_of(run).build(run), directory)
         evaluations += _evaluations(loaded, step, (task,), seeds)
     record = {**_agent_record(run, loaded, commit=env["git"]["commit"]),
-              "evaluated": "after-training"}
+              "evaluated": AFTER_TRAINING}
     data = results.build(spec.id, task, record, seed, seeds, evaluations,
                          time.perf_counter() - t0, env, checkpoint_digest(dirs[max(dirs)]))
-    name = run_name(run.agent, task, spec.id, seed, run.config_hash if run.overrides else None)
-    return _write_results(out / f"{name}.json", data)
+    return _write_results(path, data)
 
 
 class PolicyAgent(Agent):
     """A callable ``policy(obs) -> int`` (and its optional ``reset()``) as an agent."""
 
     preset = "default"
+    outside_code = True  # its act is the caller's code (protocols.watchdog limits it)
 
     def __init__(self, policy: Callable[[Any], int], name: str, obs_mode: str, h_clutch: int,
                  supervision: str) -> None:
@@ -165,6 +171,7 @@ def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
         raise ValueError(f"h_clutch must be a non-negative integer, got {h_clutch!r}")
     check_task_and_seed(task, seed)
     out = check_out_dir(out)
+    path = check_new(out / f"{run_name(name, task, EXTERNAL, seed, None, spec.id)}.json")
     agent = PolicyAgent(policy, name, obs_mode, h_clutch, supervision)
     seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
     evaluations = _evaluations(agent, 0, spec.tasks_for(task), seeds)
@@ -173,5 +180,4 @@ def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
               "origin": _policy_origin(policy)}
     data = results.build(spec.id, task, record, seed, seeds, evaluations,
                          time.perf_counter() - t0, env)
-    return _write_results(out / f"{run_name(name, task, EXTERNAL, seed, None, spec.id)}.json",
-                          data)
+    return _write_results(path, data)

@@ -3,7 +3,8 @@
 Outside code gets things wrong; each breach ends the command with one line naming the agent
 and what it did (:class:`AgentError`, a :class:`ValueError` the CLI prints), before any
 results file is written: an ``act`` that raises or returns anything but an action of
-``Discrete(9)``, a ``train`` that reports steps out of order or past its budget or returns
+``Discrete(9)`` or does not return within its time limit (:mod:`.watchdog`), a ``train``
+that reports steps out of order or past its budget or returns
 before it, a ``save`` that writes nothing.
 """
 
@@ -11,10 +12,11 @@ from __future__ import annotations
 
 import numbers
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from ..agents.base import Agent
 from ..tasks.actions import N_ACTIONS
+from .watchdog import limited
 
 
 class AgentError(ValueError):
@@ -33,22 +35,33 @@ def check_action(name: str, action: Any) -> int:
     return int(action)
 
 
-def checked_act(agent: Agent) -> Callable[[Any], int]:
-    """``agent.act`` with its failures and bad actions as :class:`AgentError`."""
-    def act(obs: Any) -> int:
+class CheckedAct:
+    """``agent.act`` with its failures and bad actions as :class:`AgentError`, ended at its
+    time limit (:mod:`.watchdog`); ``episode`` names the episode being played."""
+
+    def __init__(self, agent: Agent, episode: str = "") -> None:
+        self.agent, self.episode = agent, episode
+        self._limited = limited(agent, "act", lambda: self.episode or "an episode")
+
+    def __call__(self, obs: Any) -> int:
         try:
-            action = agent.act(obs)
+            action = self._limited(self.agent.act, obs)
         except AgentError:
             raise
         except Exception as exc:
-            raise raised(agent.name, "act", exc) from None
-        return check_action(agent.name, action)
-    return act
+            raise raised(self.agent.name, "act", exc) from None
+        return check_action(self.agent.name, action)
 
 
-def checked_reset(agent: Agent) -> None:
+def checked_act(agent: Agent, episode: str = "") -> CheckedAct:
+    """``agent.act``, checked (:class:`CheckedAct`)."""
+    return CheckedAct(agent, episode)
+
+
+def checked_reset(agent: Agent, episode: str = "") -> None:
+    """``agent.reset()``, its failure as :class:`AgentError`, ended at the act's time limit."""
     try:
-        agent.reset()
+        limited(agent, "reset", lambda: episode or "an episode")(agent.reset)
     except Exception as exc:
         raise raised(agent.name, "reset", exc) from None
 

@@ -23,6 +23,8 @@ from multiprocessing.connection import wait
 from typing import Any, Sequence
 
 from ..agents.base import Agent
+from .guard import AgentError
+from .watchdog import explicit_limit
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +100,8 @@ class Pool:
         try:
             for i in range(workers):
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_work, args=(child, device, threads or 1),
+                proc = ctx.Process(target=_work, args=(child, device, threads or 1,
+                                                       explicit_limit()),
                                    name=f"needlebench-eval-{i}", daemon=True)
                 proc.start()
                 child.close()
@@ -178,18 +181,25 @@ class Pool:
             status, value, *trace = self._conns[w].recv()
         except (EOFError, OSError):
             self._died(w, doing)
+        if status == "timeout":  # its act did not return: the worker has ended
+            raise AgentError(value)
         if status == "error":
             log.debug("worker %d, %s:\n%s", w, doing, trace[0])
             raise WorkerError(f"{doing}: {value}")
         return value
 
 
-def _work(conn, device: str | None, threads: int) -> None:
-    """A worker's loop: ``("load", checkpoint)``, ``("play", task, seed)``, ``("stop",)``."""
+def _work(conn, device: str | None, threads: int, act_timeout: float | None = None) -> None:
+    """A worker's loop: ``("load", checkpoint)``, ``("play", task, seed)``, ``("stop",)``;
+    an act past its limit sends ``("timeout", line)`` and ends the worker (:mod:`.watchdog`)."""
     import signal
     import traceback
 
+    from . import watchdog
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends workers
+    watchdog.on_timeout(lambda line: conn.send(("timeout", line)))
+    watchdog.set_limit(act_timeout)
     import torch
 
     torch.set_num_threads(threads)
@@ -224,8 +234,9 @@ def _work(conn, device: str | None, threads: int) -> None:
                 if bound != task:
                     agent.bind(envs[task])
                     bound = task
-                checked_reset(agent)
-                conn.send(("ok", rollout(envs[task], checked_act(agent), seed)[0]))
+                episode = f"episode seed {seed} on {task}"
+                checked_reset(agent, episode)
+                conn.send(("ok", rollout(envs[task], checked_act(agent, episode), seed)[0]))
             except Exception as exc:
                 line = (str(exc).strip().splitlines() or [""])[0]
                 conn.send(("error", f"{type(exc).__name__}: {line}", traceback.format_exc()))

@@ -13,6 +13,7 @@ run's is its final checkpoint's).
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import shutil
@@ -26,6 +27,7 @@ import gymnasium as gym
 from ..agents.base import Agent
 from ..agents.registry import build, origin_of, resolve, restore, spec_of
 from ..agents.run_config import RunConfig, read_run_record
+from ..atomic import check_new, write_new
 from ..rollout import rollout
 from ..tasks.registry import TASKS
 from ..tasks.wrappers import make_env
@@ -53,13 +55,14 @@ def evaluate(agent: Agent, env: gym.Env, seeds: list[int]) -> list[dict]:
     episode)."""
     agent.bind(env)
     act, episodes = checked_act(agent), []
+    task = env.spec.id if env.spec is not None else "its task"
     for seed in seeds:
+        act.episode = f"episode seed {seed} on {task}"
         try:
-            checked_reset(agent)
+            checked_reset(agent, act.episode)
             episodes.append(rollout(env, act, seed)[0])
         except AgentError as exc:
-            task = env.spec.id if env.spec is not None else "its task"
-            raise AgentError(f"{exc} (episode seed {seed} on {task})") from None
+            raise AgentError(f"{exc} ({act.episode})") from None
     return episodes
 
 
@@ -139,6 +142,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     workers = check_workers(options.eval_workers, spec.eval_episodes)
     out = check_out_dir(out)
     _set_threads(run.threads)
+    check_new(out / f"{run_dir_name(run)}.json")  # a finished run is not run again
     agent = build(run)
     folder = RunDir(out / run_dir_name(run))
     with folder.lock():
@@ -254,12 +258,13 @@ def _resumed(run_env: dict, start: int) -> dict:
 
 
 def _write_results(path: Path, data: dict) -> Path:
-    """Write a results file the runner built, after checking it (a failure is a bug here)."""
+    """Write a results file the runner built, after checking it (a failure is a bug here),
+    under a name not yet taken (:func:`~needlebench.atomic.write_new`)."""
     found = results.problems(data)
     if found:
         raise RuntimeError(f"the run produced an invalid results file {path.name}: "
                            + "; ".join(found))
-    return results.write_json(path, data)
+    return write_new(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
@@ -286,6 +291,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     if workers == 1:
         _set_threads(threads)
     run, agent = restore(checkpoint, device=device, trust_code=trust_code)
+    name = check_new(out / f"{run_dir_name(run, spec.id)}.json")
     seed, train_task = run.seed, run.task
     tasks = spec.tasks_for(train_task)
     workers = check_workers(workers, spec.eval_episodes * len(tasks))
@@ -298,5 +304,4 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     record = _agent_record(run, agent, trained, env["git"]["commit"])
     data = results.build(spec.id, train_task, record, seed, seeds, evaluations,
                          time.perf_counter() - t0, env, checkpoint=digest)
-    name = run_dir_name(run, spec.id)
-    return _write_results(out / f"{name}.json", data)
+    return _write_results(name, data)

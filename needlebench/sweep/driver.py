@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from ..atomic import write_atomic
+from ..atomic import write_new
 from ..protocols.results import load, problems
 from ..protocols.run_dir import RunDir
 from ..untrusted import read_json
@@ -168,10 +168,10 @@ def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, pol
                     found = problems(data)
                     if found:
                         raise RuntimeError("invalid results file: " + "; ".join(found))
-                    st.file = write_atomic(out / got["file"], got["text"])
+                    st.file = write_new(out / got["file"], got["text"])  # never replaced
                     st.state, st.success, st.node = "done", _success(data), got["node"]
                     st.attempts = got["attempt"]
-                except (ray.exceptions.RayError, RuntimeError) as exc:  # the job raised, or
+                except (ray.exceptions.RayError, RuntimeError, ValueError) as exc:  # raised, or
                     cause = getattr(exc, "cause", None) or exc  # its worker died for good
                     text = (str(cause).strip().splitlines() or [""])[0]
                     st.state, st.error = "failed", f"{type(cause).__name__}: {text}"
