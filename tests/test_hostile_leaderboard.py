@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from test_leaderboard import make_results, snapshot, write
+from test_leaderboard import make_results, outside, snapshot, write
 
 from needlebench.leaderboard import figures, pages, reported, tables
 from needlebench.leaderboard import submissions as subs
@@ -94,7 +94,7 @@ def test_episode_independent_outcomes_may_repeat(tmp_path):
     a scripted agent succeeds everywhere, but its lengths differ with the needles."""
     d = tmp_path / "lb"
     for seed in range(2):
-        data = make_results("stuck", seed=seed, level=0.0)
+        data = outside(make_results("stuck", seed=seed, level=0.0), "stuck")
         for ev in data["evaluations"]:
             for episode in ev["episodes"]:
                 episode.update(success=False, length=100)
@@ -107,7 +107,8 @@ def test_episode_independent_outcomes_may_repeat(tmp_path):
     assert subs.validate(d) == []
     pages.build(d)
     rows = (d / "README.md").read_text().splitlines()
-    assert any(r.startswith("| unknown | stuck | default |") and "2 seeds" in r for r in rows)
+    assert any(r.startswith("| unknown (declared) | stuck (stuck 1.2, source abababab") and
+               "2 seeds" in r for r in rows)
     assert any(r.startswith("| privileged | scripted | default |") and "3 seeds" in r
                for r in rows)
 
@@ -134,7 +135,7 @@ def test_integers_are_bounded(tmp_path, field, value):
 # ---- 3. deep nesting -----------------------------------------------------------------------
 
 def _deep(levels: int) -> str:
-    good = json.dumps(make_results())
+    good = json.dumps(outside(make_results("sac")))
     return good.replace('"config": {}', '"config": ' + '{"a": ' * levels + "1" + "}" * levels)
 
 
@@ -257,18 +258,19 @@ def test_overrides_are_their_own_row(tmp_path):
     for seed in range(2):
         subs.submit(write(tmp_path / f"o{seed}.json", make_results(
             "dreamerfd", seed=seed, level=0.5, preset="small",
-            overrides={"batch": 16, "lr": 0.0002, "obs": "mixed", "bc": True})), d)
+            overrides={"batch": 16, "lr_model": 0.0002, "obs": "mixed", "horizon": 10})), d)
     assert subs.validate(d) == []
     pages.build(d)
     rows = (d / "README.md").read_text().splitlines()
     plain = next(r for r in rows if r.startswith("| reward+demos | dreamerfd | small | quick"))
     changed = next(r for r in rows if r.startswith(
-        "| reward+demos | dreamerfd | small; batch=16; bc=true; lr=0.0002; obs=mixed | quick"))
+        "| reward+demos | dreamerfd | small; batch=16; horizon=10; lr\\_model=0.0002; obs=mixed | "
+        "quick"))
     assert "reference" in plain and "1 seed" in plain  # the reference has no overrides
     assert "2 seeds" in changed and "(2 vs 1 seeds)" in changed
     group = subs.load_submissions(d)[0][-1].group  # the legend (SVG text is paths)
-    assert figures._label(group, 2) == ("dreamerfd (small; batch=16; bc=true; lr=0.0002; "
-                                        "obs=mixed) [reward+demos], 2 seeds")
+    assert figures._label(group, 2) == ("dreamerfd (small; batch=16; horizon=10; "
+                                        "lr_model=0.0002; obs=mixed) [reward+demos], 2 seeds")
 
 
 @pytest.mark.parametrize("overrides", [{"bad key": 1}, {"k": [1]}, {"k": {"a": 1}},
@@ -284,3 +286,49 @@ def test_validate_takes_dir(tmp_path):
     subs.submit(write(tmp_path / "a.json", make_results()), d)
     proc = _cli("leaderboard", "validate", "--dir", str(d))
     assert proc.returncode == 0 and proc.stdout.strip() == f"{d}: ok", proc.stderr
+
+
+# ---- origins: checked against the agents, not read -----------------------------------------
+
+def _relabelled_dagger() -> dict:
+    """An outside row relabelled as a built-in: no origin, a preset dagger does not have."""
+    data = outside(make_results("sac", level=0.7))
+    data["agent"].update(name="dagger", supervision="expert", preset="turbo")
+    del data["agent"]["origin"]
+    return data
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d["agent"].pop("origin"), ["records no origin"]),
+    (lambda d: d["agent"]["origin"].update(distribution="ceo-linear"), ["built-in agent",
+                                                                         "ceo-linear"]),
+    (lambda d: d["agent"].update(preset="turbo"), ["no preset 'turbo'"]),
+    (lambda d: d["agent"]["config"].update(batch_size=3), ["batch_size=3"]),
+])
+def test_a_built_in_agent_s_file_must_carry_its_origin_preset_and_config(tmp_path, edit, words):
+    data = make_results("ppo")
+    edit(data)
+    found = rejected(tmp_path, data)
+    assert any(all(w in p for w in words) for p in found), found
+
+
+def test_a_file_relabelled_as_a_built_in_or_without_an_origin_is_refused(tmp_path):
+    found = rejected(tmp_path, _relabelled_dagger())
+    assert any("records no origin" in p for p in found) and any("turbo" in p for p in found)
+    bare = outside(make_results("ceo-linear"))
+    del bare["agent"]["origin"]
+    assert any("no built-in agent" in p for p in rejected(tmp_path, bare))
+    # dropped straight into the folder: the build refuses it too
+    d = tmp_path / "lb"
+    subs.submit(write(tmp_path / "ok.json", make_results()), d)
+    raw = json.dumps(bare).encode()
+    (d / "submissions" / subs.canonical_name(bare, hashlib.sha256(raw).hexdigest())).write_bytes(raw)
+    assert any("no built-in agent" in line for line in subs.validate(d))
+
+
+def test_submit_without_dir_needs_the_checkout_s_leaderboard(tmp_path):
+    src = write(tmp_path / "run.json", make_results())
+    proc = subprocess.run([sys.executable, "-m", "needlebench.cli", "leaderboard", "submit",
+                           str(src)], capture_output=True, text=True, cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "--dir" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "leaderboard").exists()

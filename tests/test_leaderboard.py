@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from needlebench.agents.registry import AGENTS, resolve
 from needlebench.leaderboard import browser, checks, figures, pages, stats, tables
 from needlebench.leaderboard import submissions as subs
 from needlebench.leaderboard.cells import eval_estimate
@@ -33,6 +34,31 @@ def _episode(seed: int, success: bool, h: bytes) -> dict:
     return {"seed": seed, "success": success, "return": round(ret, 6), "length": length}
 
 
+def first_party(agent: str, preset: str, overrides: dict | None) -> dict:
+    """What a built-in ``agent``'s file records as the runner writes it: its config on
+    ``preset`` (its first where it lacks that one) with ``overrides`` where they are valid,
+    and needlebench's origin; {} for any other agent."""
+    spec = AGENTS.get(agent)
+    if spec is None:
+        return {}
+    if spec.presets and preset not in spec.presets:
+        preset = "cpu" if "cpu" in spec.presets else spec.presets[0]
+    try:
+        run = resolve(agent, preset if spec.presets else None, overrides)
+    except ValueError:  # overrides a test means to be refused
+        run = resolve(agent, preset if spec.presets else None)
+    return {"preset": preset, "config": run.config_dict(), "config_hash": run.config_hash,
+            "origin": {"entry": spec.entry, "distribution": "needlebench", "version": "0.1.0",
+                       "source_sha256": None, "commit": None}}
+
+
+def outside(data: dict, dist: str = "sac", version: str = "1.2") -> dict:
+    """``data`` as an outside agent's file: an origin of distribution ``dist``."""
+    data["agent"]["origin"] = {"entry": f"{dist}.agent:Agent", "distribution": dist,
+                               "version": version, "source_sha256": "ab" * 32}
+    return data
+
+
 def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 0,
                  level: float = 0.8, preset: str = "default",
                  task: str = "NeedlePick-Standard-v0", overrides: dict | None = None) -> dict:
@@ -52,7 +78,8 @@ def make_results(agent: str = "ppo", protocol: str = "quick-train", seed: int = 
         episodes = [_episode(s, j < k, hashlib.sha256(f"{t}{s}".encode()).digest())
                     for j, s in enumerate(seeds)]
         evaluations.append(results.evaluation(step, t, episodes))
-    agent_record = {"name": agent, "preset": preset, "config_hash": "0", "config": {}}
+    agent_record = {"name": agent, "preset": preset, "config_hash": "0", "config": {},
+                    **first_party(agent, preset, overrides)}
     if overrides is not None:
         agent_record["overrides"] = overrides
     data = results.build(protocol, task, agent_record, seed, seeds, evaluations, 1.0, ENV)
@@ -266,7 +293,8 @@ def test_strings_are_escaped(tmp_path):
     # submit and build
     d = tmp_path / "lb"
     img = "<img src=x onerror=alert(1)>|$x$_*`[p]`"
-    subs.submit(write(tmp_path / "a.json", make_results(overrides={"note": img})), d)
+    free = outside(make_results("sac", overrides={"note": img}))  # its config is its own
+    subs.submit(write(tmp_path / "a.json", free), d)
     pages.build(d)
     html, md = (d / "index.html").read_text(), (d / "README.md").read_text()
     assert "<img src=x" not in html and "&lt;img src=x onerror=alert(1)&gt;|$x$_*" in html
@@ -274,9 +302,15 @@ def test_strings_are_escaped(tmp_path):
 
 
 def _sections(md: str) -> dict[str, list[str]]:
-    """Markdown table rows by section title."""
-    return {part.splitlines()[0]: [line for line in part.splitlines() if line.startswith("| ")]
-            for part in md.split("\n## ")[1:]}
+    """Markdown table rows by section title: the header, the unverified rows (their table
+    below the first: see test_unverified_rows_stand_apart), then the first table's rows."""
+    out = {}
+    for part in md.split("\n## ")[1:]:
+        first, _, rest = part.partition("\n### ")
+        rows, apart = ([line for line in text.splitlines() if line.startswith("| ")]
+                       for text in (first, rest))
+        out[part.splitlines()[0]] = rows[:1] + apart[1:] + rows[1:]
+    return out
 
 
 def test_tables_mark_seeds_paper_and_reference(full):
@@ -341,7 +375,7 @@ def test_every_table_has_a_supervision_column_and_groups_rows_by_it(full):
     sections = list(_sections(md).values())
     assert len(sections) == 4 and all(_cells(rows[0])[:3] == ["supervision", "agent", "preset"]
                                       for rows in sections)
-    assert html.count('<th title="click to sort">supervision</th>') == 4
+    assert html.count('<th title="click to sort">supervision</th>') == 8  # and 4 unverified
     train, _, family, _ = sections
     quick = [_cells(r)[:2] for r in train[1:] if "| quick-train |" in r and "paper" not in r]
     assert quick == [["reward", "ppo"], ["reward+demos", "dreamerfd"], ["expert", "dagger"],
@@ -363,6 +397,21 @@ def test_recorded_supervision_is_shown_and_unknown_agents_sort_last(tmp_path):
     train = _sections(pages.render(records)["README.md"].decode())["Training"]
     runs = [_cells(r)[:2] for r in train[1:] if "paper" not in r]
     assert runs == [["none", "random"], ["reward", "sac"], ["unknown", "mystery"]]
+
+
+def test_unverified_rows_stand_apart_and_outside_rows_show_their_digest():
+    seen = {"matched": 3, "checkpoint": None}
+    records = [subs.Record("a.json", make_results("ppo", level=0.5), verification=seen),
+               subs.Record("b.json", make_results("random", level=0.0)),
+               subs.Record("c.json", outside(make_results("sac", level=0.4)), verification=seen)]
+    md = pages.render(records)["README.md"].decode()
+    first, _, apart = md.partition("### Training: unverified rows")
+    first = first.partition("## Training")[2]
+    assert " | ppo | " in first and " | random | " not in first and "paper" in first
+    assert " | random | " in apart.partition("\n## ")[0]
+    assert "| sac (sac 1.2, source abababababab) |".replace("abababababab", "ab" * 5) in first
+    assert "replay-verified 3/3" in first and "unverified" not in first.replace(
+        "Training: unverified", "")
 
 
 def test_missing_figures_are_said(tmp_path):
@@ -414,7 +463,7 @@ def test_check_detects_stale_pages(full, tmp_path):
     d = tmp_path / "lb"
     shutil.copytree(full, d)
     assert pages.build(d, check=True)
-    subs.submit(write(tmp_path / "new.json", make_results("sac")), d)
+    subs.submit(write(tmp_path / "new.json", make_results("ppo", seed=5)), d)
     with pytest.raises(pages.Stale) as err:
         pages.build(d, check=True)
     assert "README.md" in err.value.files and "index.html" in err.value.files

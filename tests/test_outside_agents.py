@@ -87,7 +87,8 @@ def test_the_example_plugin_runs_evaluates_submits_and_replays(plugin, tmp_path,
     shutil.copytree(Path(__file__).resolve().parents[1] / "leaderboard", board)
     assert main(["leaderboard", "submit", str(file), "--dir", str(board)]) == 0
     pages = render(subs.load_submissions(board)[0])
-    assert "reinforce (needlebench-reinforce 0.1.0)" in pages["README.md"].decode()
+    row = f"reinforce (needlebench-reinforce 0.1.0, source {origin['source_sha256'][:10]})"
+    assert row in pages["README.md"].decode()
     assert "reward (declared)" in pages["README.md"].decode()
     [submitted] = (board / "submissions").glob("reinforce--*.json")
 
@@ -97,17 +98,33 @@ def test_the_example_plugin_runs_evaluates_submits_and_replays(plugin, tmp_path,
     _one_line(capsys, main(args), "outside code", "--trust-code")
     assert main(args + ["--trust-code"]) == 0
     record = json.loads((board / "verifications" / submitted.name).read_text())
-    assert record["code"] == {"entry": ENTRY, "source_sha256": origin["source_sha256"]}
+    assert record["code"] == {"entry": ENTRY, "distribution": "needlebench-reinforce",
+                              "version": "0.1.0", "source_sha256": origin["source_sha256"]}
     assert "replay-verified" in render(subs.load_submissions(board)[0])["README.md"].decode()
 
-    # the same code is what verify replays: a changed source is refused
+    # an origin edited by hand is refused by verify: never shown as replay-verified
+    edited = json.loads(file.read_text())
+    edited["agent"]["origin"]["version"] = "9.9.9"
+    (tmp_path / "edited.json").write_text(json.dumps(edited))
+    other = tmp_path / "lb2"
+    assert main(["leaderboard", "submit", str(tmp_path / "edited.json"), "--dir", str(other)]) == 0
+    [forged] = (other / "submissions").glob("*.json")
+    capsys.readouterr()
+    _one_line(capsys, main(["leaderboard", "verify", str(forged), "--checkpoint", str(ckpt),
+                            "--dir", str(other), "--trust-code"]), "version '0.1.0'", "'9.9.9'")
+    assert not (other / "verifications").exists()
+    assert "9.9.9, source" in render(subs.load_submissions(other)[0])["README.md"].decode()
+
+    # the same code is what verify replays: a changed source is refused, and none of it runs
     source = plugin / "needlebench_reinforce" / "agent.py"
-    source.write_text(source.read_text() + "\n# changed\n")
+    ran = tmp_path / "it-ran"
+    source.write_text(f"open({str(ran)!r}, 'w').close()\n" + source.read_text())
     import sys
 
     for name in [m for m in sys.modules if m.startswith("needlebench_reinforce")]:
         del sys.modules[name]
-    _one_line(capsys, main(args + ["--trust-code"]), "not the code that made it")
+    _one_line(capsys, main(args + ["--trust-code"]), "source digest", "not the code that made it")
+    assert not ran.exists() and "needlebench_reinforce.agent" not in sys.modules
 
 
 def test_weights_from_anywhere_and_marks_evaluated_afterwards(plugin, tmp_path, capsys):

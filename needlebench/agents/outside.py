@@ -4,7 +4,8 @@ An outside agent is a subclass of :class:`~needlebench.agents.base.Agent` that d
 ``supervision`` (a key of :data:`~needlebench.agents.base.SUPERVISION`) as a class attribute,
 and ``obs_mode`` / ``h_clutch`` where it needs other observations than the state; with
 hyperparameters it has a frozen dataclass ``Config`` and is built as
-``Class(seed=..., config=Class.Config(...))``, else as ``Class(seed=...)``.
+``Class(seed=..., config=Class.Config(...))``, else as ``Class(seed=...)``; its presets are
+``default`` (``Config()``) and those of a ``presets`` dict of names to ``Config`` instances.
 
 Entry points of the group :data:`GROUP` are looked up by name on use (one
 ``importlib.metadata`` query), never imported all at start. Importing outside code runs it:
@@ -100,13 +101,34 @@ def check_class(cls: Any, label: str) -> None:
         except Exception as exc:
             raise ValueError(f"agent {label!r}: {cls.__name__}.Config() needs a default for "
                              f"every field ({type(exc).__name__}: {exc})") from None
+    presets(cls, label)
+
+
+def presets(cls: type, label: str) -> dict[str, Any]:
+    """An outside agent's presets, by name: ``default`` (``Config()`` unless the class names
+    one) and those of its ``presets`` class attribute, a dict of names to ``Config``
+    instances; {} without a ``Config``. One line for anything else."""
+    config, declared = getattr(cls, "Config", None), inspect.getattr_static(cls, "presets", None)
+    if declared is None:
+        return {"default": config()} if config is not None else {}
+    if config is None or not isinstance(declared, dict):
+        raise ValueError(f"agent {label!r}: {cls.__name__}.presets must be a dict of preset "
+                         "names to Config instances (and the class needs a Config)")
+    for name, value in declared.items():
+        if not isinstance(name, str) or not NAME.fullmatch(name):
+            raise ValueError(f"agent {label!r}: preset name {name!r} must be letters, digits, "
+                             "'.', '_' or '-' (at most 64)")
+        if type(value) is not config:
+            raise ValueError(f"agent {label!r}: preset {name!r} is a {type(value).__name__}, "
+                             f"not a {cls.__name__}.Config")
+    return {"default": config(), **declared}
 
 
 def display_name(cls: type, given: str) -> str:
-    """The name of an outside agent in results files: an entry point's own name, else the
-    class's ``name`` where it sets one, else the class name."""
+    """The name of an outside agent in results files: the class's own ``name`` where it sets
+    one (however it was looked up), else an entry point's name, else the class name."""
     own = cls.__dict__.get("name")
-    name = given if not is_entry(given) else own if isinstance(own, str) else cls.__name__
+    name = own if isinstance(own, str) else cls.__name__ if is_entry(given) else given
     if not NAME.fullmatch(name):
         raise ValueError(f"agent {given!r}: its name {name!r} must be letters, digits, '.', '_' "
                          "or '-' (at most 64)")
@@ -123,10 +145,9 @@ def _package_root(cls: type) -> Path | None:
     return Path(file) if file else None
 
 
-def source_digest(cls: type) -> str | None:
-    """SHA-256 over the ``.py`` files of the package holding ``cls`` (relative path, NUL,
-    contents, for each in path order); None when the class has no source on disk."""
-    root = _package_root(cls)
+def digest_of(root: Path | None) -> str | None:
+    """SHA-256 over the ``.py`` files below ``root`` (a package's directory, or one module's
+    file): relative path, NUL, contents, for each in path order; None without source."""
     if root is None or not root.exists():
         return None
     files = [root] if root.is_file() else sorted(root.rglob("*.py"))
@@ -137,9 +158,19 @@ def source_digest(cls: type) -> str | None:
     return h.hexdigest()
 
 
+def source_digest(cls: type) -> str | None:
+    """:func:`digest_of` the package holding ``cls`` (imported already)."""
+    return digest_of(_package_root(cls))
+
+
 def distribution_of(cls: type) -> tuple[str | None, str | None]:
     """(distribution name, version) that installed the package of ``cls``, where known."""
-    top = cls.__module__.split(".")[0]
+    return package_distribution(cls.__module__.split(".")[0])
+
+
+def package_distribution(top: str) -> tuple[str | None, str | None]:
+    """(distribution name, version) that installed top-level package ``top``, where known
+    (read from the installed metadata: nothing is imported)."""
     names = metadata.packages_distributions().get(top) or []
     for name in names:
         try:

@@ -33,7 +33,8 @@ class AgentSpec:
     ``supervision(config)`` is what it learns from with that config (a config of a results
     file); an outside agent has its class ``cls`` and how it was found, ``origin`` (its
     ``entry``, the name it was looked up by, its distribution where an entry point says it;
-    None: needlebench's own); :meth:`origin_record` says the rest when a file needs it."""
+    None: needlebench's own, whose class is ``entry``); :meth:`origin_record` says the rest when
+    a file needs it."""
 
     build: Callable[[RunConfig], Agent]
     configs: Callable[[str], Any] | None = None
@@ -44,6 +45,7 @@ class AgentSpec:
     name: str = ""
     origin: Mapping[str, Any] | None = None
     cls: type | None = None
+    entry: str = ""  # a built-in agent's class, module:ClassName (its files' origin entry)
 
     def fields(self, preset: str) -> dict[str, Any]:
         """The settable hyperparameters on ``preset`` and their values (``--set key=value``)."""
@@ -69,7 +71,7 @@ class AgentSpec:
 
 def _plain(cls) -> AgentSpec:
     return AgentSpec(lambda run: cls(seed=run.seed), supervision=lambda config: cls.supervision,
-                     name=cls.name)
+                     name=cls.name, entry=f"{cls.__module__}:{cls.__qualname__}")
 
 
 def _dreamer_default() -> str:
@@ -105,7 +107,8 @@ def _dreamer(name: str) -> AgentSpec:
         return Dreamer(run.config, name=name, seed=run.seed, device=run.device)
 
     return AgentSpec(build, configs, tuple(PRESETS), _dreamer_default, "DreamerV2 family",
-                     lambda config: supervision({**DREAMER_VARIANTS[name], **config}), name)
+                     lambda config: supervision({**DREAMER_VARIANTS[name], **config}), name,
+                     entry="needlebench.agents.dreamer.agent:Dreamer")
 
 
 def _ppo(name: str) -> AgentSpec:
@@ -119,7 +122,8 @@ def _ppo(name: str) -> AgentSpec:
 
     return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
                      lambda: "default", supervision=lambda config: supervision(
-                         {**VARIANTS[name], **config}), name=name)
+                         {**VARIANTS[name], **config}), name=name,
+                     entry="needlebench.agents.ppo:PPOAgent")
 
 
 def _cloner(name: str) -> AgentSpec:
@@ -132,7 +136,8 @@ def _cloner(name: str) -> AgentSpec:
 
     return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
                      lambda: "cpu", "cloning",
-                     lambda config: supervision({**VARIANTS[name], **config}), name)
+                     lambda config: supervision({**VARIANTS[name], **config}), name,
+                     entry="needlebench.agents.cloning.agent:Cloner")
 
 
 #: Every built-in agent, by name (outside ones: :func:`lookup`).
@@ -156,6 +161,7 @@ def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None =
                          "may not shadow one")
     entry = given if outside.is_entry(given) else f"{cls.__module__}:{cls.__qualname__}"
     config_class = getattr(cls, "Config", None)
+    presets = outside.presets(cls, given)
 
     def build(run: RunConfig) -> Agent:
         try:
@@ -169,8 +175,8 @@ def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None =
             agent.name = name  # base Agent.save and check_checkpoint write and read it
         return agent
 
-    return AgentSpec(build, (lambda preset: config_class()) if config_class else None,
-                     ("default",) if config_class else (), lambda: "default", "outside",
+    return AgentSpec(build, presets.__getitem__ if presets else None, tuple(presets),
+                     lambda: "default", "outside",
                      lambda config: cls.supervision, name,
                      {"entry": entry, "lookup": given, "dist": dist}, cls)
 

@@ -13,6 +13,7 @@ from .submissions import Record, RowKey
 REFERENCE = "dreamerfd"  # probability of improvement is over this agent
 BOOTSTRAP_REPS, BOOTSTRAP_SEED = 2000, 0
 Groups = dict[RowKey, list[Record]]  # Record.group -> the runs of that row, by seed
+UNVERIFIED = "unverified"  # replay_cell of a row none of whose runs was replayed
 
 
 @dataclass(frozen=True)
@@ -148,7 +149,7 @@ def replay_cell(runs: list[Record]) -> Cell:
     name no checkpoint), or ``unverified``. Sorted by the share of verified runs."""
     done = [r.verification for r in runs if r.verification is not None]
     if not done:
-        return Cell("unverified", 0.0)
+        return Cell(UNVERIFIED, 0.0)
     k = sum(v["matched"] for v in done)
     part = "" if len(done) == len(runs) else f", {len(done)} of {len(runs)} runs"
     bare = sum(v["checkpoint"] is None for v in done)

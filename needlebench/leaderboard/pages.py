@@ -26,6 +26,7 @@ from .tables import (
     NEEDLE_LABELS,
     NOISE_LABELS,
     Table,
+    apart,
     eval_table,
     html_table,
     markdown,
@@ -51,7 +52,10 @@ LEGEND = ("Cells with several seeds give the interquartile mean (IQM) of per-see
           "from the checkpoint whose SHA-256 the file names and replayed k of its episodes, all "
           "as the file has them (a record in verifications/); \"without a digest\": files "
           "written before results named their checkpoint, tied to it by the replay alone; "
-          "\"unverified\": no checkpoint was checked.")
+          "\"unverified\": no checkpoint was checked; those rows stand apart, below each table. "
+          "An outside agent's row names its distribution, version and source digest (the "
+          "first 10 hex digits of the SHA-256 of its package's files; a replay checks all "
+          "three against the code installed).")
 #: The evaluation protocols' sections: (protocol, title, column labels, the paper's values).
 EVAL_SECTIONS = (
     ("paper-transfer", "Transfer (paper-transfer)", NEEDLE_LABELS, reported.TRANSFER),
@@ -127,8 +131,12 @@ def render(records: list[Record]) -> dict[str, bytes]:
     body = [f"<h1>NeedleBench leaderboard</h1>\n<p>{intro_html}</p>",
             f'<p class="note">{html.escape(LEGEND)}</p>']
     for table, figs, note in sections:
+        table, unverified = apart(table)
         md += [f"## {table.title}", "", markdown(table), ""]
         body += [f"<h2>{html.escape(table.title)}</h2>", html_table(table)]
+        if unverified is not None:
+            md += [f"### {unverified.title}", "", markdown(unverified), ""]
+            body += [f"<h3>{html.escape(unverified.title)}</h3>", html_table(unverified)]
         for name, caption, _ in figs:
             md += [f"[![{caption}](figures/{name})](figures/{name})", ""]
             body.append(f'<figure><img src="figures/{html.escape(name)}" alt="'

@@ -19,6 +19,7 @@ from ..atomic import write_atomic
 from ..protocols.supervision import LABELS, supervision
 from ..tasks.registry import version_of
 from .checks import check_bytes, episodes_key, read_capped
+from .origins import origin_problems
 from .verified import attach
 
 SUBMISSIONS = "submissions"
@@ -87,12 +88,15 @@ class Record:
 
 def origin_text(data: dict) -> str:
     """Where an outside agent comes from, as its row shows it: its distribution and version,
-    else its entry; "" for needlebench's own (and files from before origins were recorded)."""
+    else its entry, then its source digest (short); "" for needlebench's own (and files from
+    before origins were recorded)."""
     origin = outside_origin(data["agent"])
     if origin is None:
         return ""
     dist = origin.get("distribution")
-    return f"{dist} {origin.get('version') or ''}".strip() if dist else origin["entry"]
+    where = f"{dist} {origin.get('version') or ''}".strip() if dist else origin["entry"]
+    digest = origin.get("source_sha256")
+    return f"{where}, source {digest[:10]}" if digest else f"{where}, no source digest"
 
 
 def run_id(data: dict) -> tuple[str, str, str, str, str, int, str]:
@@ -161,6 +165,7 @@ def load_submissions(dir: str | os.PathLike = "leaderboard"
         raw = read_capped(path)
         data, found = check_bytes(raw)
         if data is not None:
+            found += origin_problems(data, required=False)
             sha = hashlib.sha256(raw).hexdigest()
             if path.name != canonical_name(data, sha):
                 found.append(f"named {path.name!r}, its canonical name is "
@@ -207,8 +212,9 @@ def submit(file: str | os.PathLike, dir: str | os.PathLike = "leaderboard") -> P
     """Check a results file and copy it, byte for byte, into ``dir/submissions``.
 
     Raises :class:`Rejected` (and writes nothing) for an oversize, unreadable or invalid file,
-    one that repeats an existing submission's content or episodes, or a run already
-    submitted; :class:`ValueError` when ``dir`` is no writable folder.
+    one without an origin or whose origin, preset or config contradicts its agent
+    (:mod:`.origins`), one that repeats an existing submission's content or episodes, or a
+    run already submitted; :class:`ValueError` when ``dir`` is no writable folder.
     """
     file, dir = Path(file), Path(dir)
     _check_folder(dir)
@@ -224,9 +230,9 @@ def submit(file: str | os.PathLike, dir: str | os.PathLike = "leaderboard") -> P
     sha = hashlib.sha256(raw).hexdigest()
     sub = dir / SUBMISSIONS
     others = [p for p in sorted(sub.iterdir()) if p.is_file()] if sub.is_dir() else []
-    found = [f"the same content as {p.name}" for p in others
-             if hashlib.sha256(read_capped(p)).hexdigest() == sha]
-    if not found:
+    found = origin_problems(data) + [f"the same content as {p.name}" for p in others
+                                     if hashlib.sha256(read_capped(p)).hexdigest() == sha]
+    if not any(line.startswith("the same content") for line in found):
         run, episodes = _Seen(load_submissions(dir)[0]).repeats(data)
         if run:
             found.append(f"this run (agent, preset, overrides, protocol, task, seed) is already "

@@ -12,6 +12,7 @@ from ..protocols.supervision import LABELS
 from . import reported
 from .cells import (
     REFERENCE,
+    UNVERIFIED,
     Cell,
     estimate,
     eval_estimate,
@@ -124,6 +125,19 @@ def eval_table(records: list[Record], protocol: str, title: str, labels: list[st
                     for t in spec.eval_tasks] + [Cell("—")] * 3, True))
     return Table(title, [*NAME_HEADERS, "trained on", "seeds", *labels,
                          "IQM over all", f"P(> {REFERENCE})", REPLAY_HEADER], rows)
+
+
+def apart(table: Table) -> tuple[Table, Table | None]:
+    """``table`` without its unverified rows (no run replayed), and those rows as a table of
+    their own (None: there are none); the paper's rows stay in the first."""
+    column = table.headers.index(REPLAY_HEADER)
+    unverified = [not paper and cells[column].text == UNVERIFIED for cells, paper in table.rows]
+    if not any(unverified):
+        return table, None
+    kept = [row for row, out in zip(table.rows, unverified) if not out]
+    rest = [row for row, out in zip(table.rows, unverified) if out]
+    return (Table(table.title, table.headers, kept),
+            Table(f"{table.title}: unverified rows", table.headers, rest))
 
 
 def md_escape(text: str) -> str:

@@ -2,10 +2,12 @@
 
 ``needlebench leaderboard verify`` writes them (:mod:`.verify`). Read back, a record must name
 a valid submission by its file name and SHA-256, carry that submission's checkpoint digest
-(null for a file that names none),
-and list episodes that are the submission's own (task, seed and outcome at the record's step),
-every one matched. A record that breaks a rule is a problem of the leaderboard, as an invalid
-submission is; a submission without one is shown as unverified.
+(null for a file that names none), for an outside agent the code replayed at the
+submission's entry, distribution, version and source digest (:data:`CODE_FIELDS`: what verify
+found installed, not what the file says), and list episodes that are the submission's own
+(task, seed and outcome at the record's step), every one matched. A record that breaks a
+rule is a problem of the leaderboard, as an invalid submission is; a submission without one
+is shown as unverified.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ VERIFICATIONS = "verifications"
 RETURN_TOLERANCE = 1e-6  # results round returns to 6 decimals
 RECORD_SCHEMA = 1
 MAX_RECORD_BYTES = 1_000_000
+#: What a record says of an outside agent's code, each as installed when it was replayed.
+CODE_FIELDS = ("entry", "distribution", "version", "source_sha256")
 
 
 def _episode_problem(e: Any, own: dict[tuple, dict]) -> str | None:
@@ -45,10 +49,11 @@ def record_problem(record: Any, name: str, sha256: str, data: dict) -> str | Non
     if record.get("checkpoint") != data.get("checkpoint"):
         return "its checkpoint digest is not the submission's"
     origin = outside_origin(data["agent"])
-    if origin and (
-            not isinstance(record.get("code"), dict)
-            or record["code"].get("source_sha256") != origin.get("source_sha256")):
-        return "does not name the agent's code at the source digest the submission records"
+    code = record.get("code")
+    if origin and (not isinstance(code, dict) or any(
+            code.get(key) != origin.get(key) for key in CODE_FIELDS)):
+        return ("does not name the agent's code at the distribution, version and source digest "
+                "the submission records")
     episodes = record.get("episodes")
     if not isinstance(episodes, list) or not episodes:
         return "lists no episodes"

@@ -27,6 +27,7 @@ from ..atomic import write_atomic
 from ..protocols.digest import checkpoint_digest
 from ..protocols.environment import environment
 from .checks import check_bytes, read_capped
+from .origins import origin_problems
 from .submissions import SUBMISSIONS, canonical_name
 from .verified import RECORD_SCHEMA, RETURN_TOLERANCE, VERIFICATIONS
 
@@ -64,7 +65,7 @@ def _read(file: Path) -> tuple[dict, str]:
     except OSError as exc:
         raise ValueError(f"cannot read {str(file)!r}: {exc.strerror or exc}") from None
     data, found = check_bytes(raw)
-    if found:
+    if found or (found := origin_problems(data, required=False)):
         raise ValueError(f"{file.name}: {found[0]}")
     return data, hashlib.sha256(raw).hexdigest()
 
@@ -79,7 +80,9 @@ def _outcome(e: dict) -> str:
 
 
 def _rebuild(data: dict, checkpoint: Path, device: str | None, trust_code: bool):
-    """(the agent to replay, its checkpoint's step, the code replayed or None)."""
+    """(the agent to replay, its checkpoint's step, the code replayed or None). An outside
+    agent's installed code is checked against the file's origin before any of it is imported."""
+    from ..agents.installed import check_installed, same_package
     from ..agents.outside import outside_origin, source_digest
     from ..agents.registry import from_checkpoint, resolve, spec_of
     from ..agents.run_config import RUN_RECORD, read_run_record
@@ -94,22 +97,27 @@ def _rebuild(data: dict, checkpoint: Path, device: str | None, trust_code: bool)
                          f"{origin['version'] or ''}): replaying it imports and runs that code; "
                          "pass --trust-code if you trust it")
     a = data["agent"]
+    code = check_installed(origin, a["name"])
+    record = read_run_record(checkpoint) if (checkpoint / RUN_RECORD).is_file() else None
+    if record is not None and not same_package(record.get("entry") or record["agent"],
+                                               origin["entry"]):
+        raise ValueError(f"checkpoint {str(checkpoint)!r} holds agent "
+                         f"{record.get('entry') or record['agent']!r}, not the file's "
+                         f"{origin['entry']}")
     run = resolve(origin["entry"], a["preset"] if a["preset"] != "default" else None,
                   a.get("overrides") or None, seed=data["seeds"]["train"], task=data["task"]["id"],
                   protocol="external", device=device)
     spec = spec_of(run)
-    now = source_digest(spec.cls)
-    if now != origin["source_sha256"]:
-        raise ValueError(f"agent {a['name']!r}: the code at {origin['entry']} has source digest "
-                         f"{str(now)[:16]}…, the file names {str(origin['source_sha256'])[:16]}…: "
-                         "not the code that made it (install that version)")
-    if (checkpoint / RUN_RECORD).is_file():
-        step = read_run_record(checkpoint)["step"]
+    if source_digest(spec.cls) != code["source_sha256"]:  # imported from elsewhere than found
+        raise ValueError(f"agent {a['name']!r}: the code imported for {origin['entry']} is not "
+                         "the code installed at the file's source digest")
+    if record is not None:
+        step = record["step"]
         agent = from_checkpoint(checkpoint, device=device, trust_code=True)
     else:
         step = max(ev["step"] for ev in data["evaluations"])
         agent = checked_load(spec.build(run), checkpoint)
-    return agent, step, {"entry": origin["entry"], "source_sha256": now}
+    return agent, step, code
 
 
 def verify(file: str | os.PathLike, checkpoint: str | os.PathLike, episodes: int = 10,
