@@ -35,6 +35,7 @@ from needlebench.leaderboard.tables import Table, eval_table, markdown, training
 from needlebench.protocols.runner import run_name
 from needlebench.protocols.specs import PROTOCOLS
 from needlebench.tasks import heldout, needles
+from needlebench.tasks.actions import STATE_FIELDS
 from needlebench.tasks.registry import TASKS, version_of
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -434,6 +435,9 @@ MARKERS = {
     "protocols-table": protocols_table,
     "results-schema": schema_text,
     "leaderboard-legend": lambda: pages.LEGEND,
+    "state-fields": lambda: md_table(["index", "field", "low", "high"], [
+        [str(i), f"`{name}`", str(low), str(high)]
+        for i, (name, (low, high)) in enumerate(STATE_FIELDS.items())]),
     "supervision-table": lambda: md_table(["supervision", "what the row learns from"],
                                           [[f"`{k}`", v] for k, v in SUPERVISION.items()]),
 }

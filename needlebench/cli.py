@@ -256,15 +256,19 @@ def build_parser() -> argparse.ArgumentParser:
     _torch_arguments(r)
     r.set_defaults(func=_run)
 
-    e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness, "
-                       "family-transfer)")
+    evaluations = [p.id for p in PROTOCOLS.values() if not p.trains]
+    e = sub.add_parser("eval", help=f"evaluate a checkpoint ({', '.join(evaluations)}), or a "
+                       "training protocol's marks saved by your own loop (--checkpoints)")
     e.add_argument("--checkpoint", default=None,
                    help="a checkpoint: needlebench's (with run.json), or any directory the "
                         "--agent's load reads")
     e.add_argument("--checkpoints", default=None, metavar="'DIR/step-{step}'",
                    help="a training protocol's marks, evaluated afterwards: the --agent loaded "
                         "from the directory saved at each mark")
-    e.add_argument("--protocol", default="paper-transfer", choices=list(PROTOCOLS))
+    e.add_argument("--protocol", default="paper-transfer", choices=list(PROTOCOLS),
+                   help=f"with --checkpoint an evaluation protocol ({', '.join(evaluations)}; "
+                        "smoke-eval: 3 episodes, seconds); with --checkpoints a training "
+                        "protocol, whose marks they are")
     e.add_argument("--agent", default=None,
                    help=f"{agent_help}; for a checkpoint without run.json, or to name the "
                         "outside agent a run record holds")

@@ -47,6 +47,17 @@ SUPERVISION = {
 
 
 class Agent(ABC):
+    """An agent needlebench runs: ``act`` is all an evaluation calls; ``train`` owns its loop.
+
+    Class attributes: ``name`` (its rows and files), ``obs_mode`` (``state``, ``rgbd``,
+    ``dsa`` or ``mixed``: the observations its environments give), ``h_clutch`` (Virtual
+    Clutch steps), ``supervision`` (what it learns from: a key of :data:`SUPERVISION`; an
+    outside agent declares it as a class attribute). An outside agent with hyperparameters has
+    a frozen dataclass ``Config`` (each field a ``--set`` key), takes ``config=`` in
+    ``__init__`` and returns it from :meth:`config`; a ``presets`` dict of names to ``Config``
+    instances adds presets beside ``default``.
+    """
+
     name: str = "agent"
     obs_mode: str = "state"
     h_clutch: int = 0
@@ -78,20 +89,32 @@ class Agent(ABC):
 
     def train(self, make_env: EnvFactory, steps: int, callback: Callback, run_dir: Path,
               start_step: int = 0, demo_steps: int = 0) -> None:
-        """Learn for ``steps`` environment steps; non-learning agents only count them."""
+        """Learn until ``steps`` environment steps, from ``start_step`` (a resumed run's), in
+        environments from ``make_env()``; call ``callback(t)`` (or ``callback(t, scalars)``)
+        after every step ``t``, in order: the runner evaluates and checkpoints there.
+        ``run_dir`` is for the agent's own files; ``demo_steps`` the protocol's demonstrations.
+        Non-learning agents only count the steps."""
         for t in range(start_step, steps):
             callback(t + 1)
 
     def config(self) -> dict:
+        """The agent's hyperparameters as plain data (``dataclasses.asdict(self.cfg)``): the
+        run records it, and a checkpoint is rebuilt only with the same; {} without any."""
         return {}
 
     def save(self, directory: str | os.PathLike) -> None:
+        """Write what :meth:`load` reads into ``directory`` (created): data, not code. This
+        base writes ``agent.json`` (the name and :meth:`config`); an override writes its
+        weights after calling ``super().save(directory)``."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "agent.json").write_text(json.dumps({"agent": self.name,
                                                          "config": self.config()}))
 
     def load(self, directory: str | os.PathLike) -> None:
+        """Restore the agent from ``directory``, as :meth:`save` wrote it; a checkpoint of
+        another agent or config raises :class:`ValueError` (one line). Open files as data
+        only (``torch.load(..., weights_only=True)``)."""
         check_checkpoint(Path(directory), self.name)
 
 

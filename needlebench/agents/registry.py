@@ -306,8 +306,8 @@ def restore(directory: str | os.PathLike, device: str | None = None,
         raise ValueError(f"checkpoint {str(directory)!r} holds unknown agent {name!r}")
     if entry is not None and not trust_code:
         raise ValueError(f"checkpoint {str(directory)!r} holds outside agent {entry!r}: "
-                         "rebuilding it imports and runs that code; name it with --agent, or "
-                         "pass --trust-code if you trust it")
+                         "rebuilding it imports and runs that code; pass --trust-code if you "
+                         "trust it")
     spec = check_agent(entry or name)
     run = resolve(entry or name, record["preset"] if spec.presets else None,
                   record.get("overrides") or None, seed=record["seed"], task=record["task"],

@@ -36,24 +36,32 @@ def check_out_dir(out: str | os.PathLike) -> Path:
 
 @contextlib.contextmanager
 def locked(run_dir: Path) -> Iterator[None]:
-    """An exclusive lock on ``run_dir`` for as long as the run lasts (released if it dies)."""
+    """An exclusive lock on ``run_dir`` for as long as the run lasts (released if it dies);
+    its ``lock`` file is removed when the run ends (a file another run removed meanwhile is
+    not the lock: taken again)."""
     import fcntl
 
     path = run_dir / "lock"
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
             if exc.errno not in (errno.EAGAIN, errno.EACCES):
                 raise
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
             raise ValueError(f"{str(run_dir)!r} is in use by process {holder}: wait for it to "
                              "finish or use another --out") from None
+        if path.exists() and os.stat(path).st_ino == os.fstat(fd).st_ino:
+            break
+        os.close(fd)  # its holder removed it as we opened it
+    try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         yield
     finally:
+        path.unlink(missing_ok=True)  # while held: no other run holds this file
         os.close(fd)  # closing releases the lock
 
 

@@ -61,6 +61,9 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
              "episodes each", 0, 0, 100, eval_tasks=ROBUSTNESS_TASKS),
     Protocol("quick-train", "CPU-sized: 20k steps, 10 evaluation episodes every 2k, 8k demo "
              "steps", 20_000, 2_000, 10, 8_000),
+    Protocol("smoke-eval", "a trained checkpoint (or a callable) on the standard needle, 3 "
+             "episodes: an evaluation end to end in seconds", 0, 0, 3,
+             eval_tasks=("NeedlePick-Standard-v0",)),
     Protocol("smoke", "the pipeline end to end in about a minute on a CPU: 400 steps, 3 episodes "
              "every 200, 300 demo steps, the agents' `smoke` preset", 400, 200, 3, 300,
              preset="smoke"),
