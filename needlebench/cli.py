@@ -211,7 +211,10 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _torch_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--device`` and ``--threads``, for the commands that run an agent."""
+    """``--device``, ``--threads`` and ``--act-timeout``, for the commands that run an agent."""
+    from .protocols.watchdog import timeout_argument
+
+    timeout_argument(parser)
     parser.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     parser.add_argument("--threads", type=_count(1), default=None,
                         help="torch CPU threads (default: torch's own, one per core)")
@@ -262,15 +265,19 @@ def build_parser() -> argparse.ArgumentParser:
     _torch_arguments(r)
     r.set_defaults(func=_run)
 
-    e = sub.add_parser("eval", help="evaluate a checkpoint (paper-transfer, paper-robustness, "
-                       "family-transfer)")
+    evaluations = [p.id for p in PROTOCOLS.values() if not p.trains]
+    e = sub.add_parser("eval", help=f"evaluate a checkpoint ({', '.join(evaluations)}), or a "
+                       "training protocol's marks saved by your own loop (--checkpoints)")
     e.add_argument("--checkpoint", default=None,
                    help="a checkpoint: needlebench's (with run.json), or any directory the "
                         "--agent's load reads")
     e.add_argument("--checkpoints", default=None, metavar="'DIR/step-{step}'",
                    help="a training protocol's marks, evaluated afterwards: the --agent loaded "
                         "from the directory saved at each mark")
-    e.add_argument("--protocol", default="paper-transfer", choices=list(PROTOCOLS))
+    e.add_argument("--protocol", default="paper-transfer", choices=list(PROTOCOLS),
+                   help=f"with --checkpoint an evaluation protocol ({', '.join(evaluations)}; "
+                        "smoke-eval: 3 episodes, seconds); with --checkpoints a training "
+                        "protocol, whose marks they are")
     e.add_argument("--agent", default=None,
                    help=f"{agent_help}; for a checkpoint without run.json, or to name the "
                         "outside agent a run record holds")
@@ -343,11 +350,16 @@ def main(argv: list[str] | None = None) -> int:
     if task is not None and task not in gym.registry:
         return _fail(f"unknown task {task!r} (see `needlebench list`)")
     from .protocols.parallel import WorkerError
+    from .protocols.watchdog import act_limit, stop_signals
 
     try:
-        return args.func(args)
+        with stop_signals(), act_limit(getattr(args, "act_timeout", None)):
+            return args.func(args)
     except ValueError as exc:  # bad input found by the library: one line, no traceback
         return _fail(str(exc))
+    except KeyboardInterrupt:
+        print("\nneedlebench: interrupted: no results file written", file=sys.stderr)
+        return 130
     except WorkerError as exc:  # an evaluation worker raised or died: the episode, one line
         print(f"needlebench: {exc}", file=sys.stderr)
         return 1
