@@ -60,8 +60,8 @@ def test_a_run_carried_on_from_a_shorter_protocol_is_the_longer_run(tmp_path, wh
     assert data["continued_from"]["protocol"] == SHORT.id and data["continued_from"]["step"] == 20
     assert data["continued_from"]["checkpoint"] == json.loads(short.read_text())["checkpoint"]
     assert results.problems(data) == []
-    again = _run(tmp_path, continue_from=str(short.with_suffix("")))  # the same command: done
-    assert json.loads(again.read_text())["evaluations"] == data["evaluations"]
+    with pytest.raises(ValueError, match="already exists"):  # a finished run is not rerun
+        _run(tmp_path, continue_from=str(short.with_suffix("")))
 
 
 def test_a_run_stopped_at_a_mark_says_so_and_carries_on_to_the_whole_run(tmp_path, whole):
@@ -75,6 +75,9 @@ def test_a_run_stopped_at_a_mark_says_so_and_carries_on_to_the_whole_run(tmp_pat
     full = _run(tmp_path)
     assert json.loads(full.read_text())["evaluations"] == whole[0]["evaluations"]
     assert _same_weights(_weights(full.with_suffix("")), whole[1])
+    with pytest.raises(ValueError, match="-at20.json' already exists"):
+        _run(tmp_path, until=20)
+    path.unlink()
     with pytest.raises(ValueError, match="is at step 40, past --until 20"):
         _run(tmp_path, until=20)
 

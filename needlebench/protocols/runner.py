@@ -115,6 +115,13 @@ def run_name(agent: str, task: str, protocol: str, seed: int, config_hash: str |
     return "-".join(p for p in parts if p)
 
 
+def results_name(run: RunConfig, spec: Protocol, until: int | None = None) -> str:
+    """A training run's results file: ``<run dir>.json``, ``<run dir>-at<until>.json`` when
+    it stops at mark ``until`` before its protocol's end."""
+    stopped = f"-at{until}" if until and until < spec.train_steps else ""
+    return f"{run_dir_name(run)}{stopped}.json"
+
+
 def run_dir_name(run: RunConfig, evaluation: str | None = None) -> str:
     """:func:`run_name` of ``run`` (its config hash when it has overrides)."""
     return run_name(run.agent, run.task, run.protocol, run.seed,
@@ -147,7 +154,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
     workers = check_workers(options.eval_workers, spec.eval_episodes)
     out = check_out_dir(out)
     _set_threads(run.threads)
-    check_new(out / f"{run_dir_name(run)}.json")  # a finished run is not run again
+    check_new(out / results_name(run, spec, options.until))  # a finished run is not run again
     agent = build(run)
     folder = RunDir(out / run_dir_name(run))
     with folder.lock():
@@ -247,8 +254,7 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, folder: RunD
                          evaluations, time.perf_counter() - t0, run_env,
                          checkpoint_digest(final) if final.is_dir() else None,
                          stopped_at=stopped, continued_from=origin)
-    name = folder.path.name + (f"-at{stopped}" if stopped else "")
-    return _write_results(out / f"{name}.json", data)
+    return _write_results(out / results_name(run, spec, stopped), data)
 
 
 def _call_train(run: RunConfig, agent: Agent, make_env, spec: Protocol, callback, run_dir: Path,

@@ -1,0 +1,54 @@
+"""The paper's table (``leaderboard/paper.md``): the paper's figures beside the files' own."""
+
+import json
+import re
+from pathlib import Path
+
+from needlebench.leaderboard import paper_table, reported
+from needlebench.leaderboard.submissions import load_submissions
+
+BOARD = Path(__file__).resolve().parents[1] / "leaderboard"
+
+
+def _rows(md: str) -> dict[str, list[str]]:
+    rows = {}
+    for line in md.splitlines():
+        if line.startswith("| ") and not line.startswith("| the paper's result"):
+            cells = [c.strip() for c in line.strip("|").split(" | ")]
+            rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_the_committed_page_is_the_generated_one():
+    records, invalid = load_submissions(BOARD)
+    assert not invalid
+    assert (BOARD / "paper.md").read_text() == paper_table.markdown(records)
+
+
+def test_needlebench_cells_come_from_the_files_and_the_paper_s_from_reported():
+    records, _ = load_submissions(BOARD)
+    rows = _rows(paper_table.markdown(records))
+    files = [json.loads(p.read_text()) for p in (BOARD / "submissions").glob(
+        f"dreamerfd--paper-early--{paper_table.TASK}--s*.json")]
+    files = [d for d in files if d["agent"]["preset"] == paper_table.PRESET
+             and "stopped_at" not in d]
+    assert files, "no DreamerfD paper-early file on v1"
+    for i, (step, paper) in enumerate(reported.curve_until(6000)):
+        paper_cell, mine, *_ = rows[f"DreamerfD, standard needle, {step // 1000}k steps "
+                                    "(the authors' curve)"]
+        assert paper_cell == f"{paper:.2f}"
+        rates = sorted(d["evaluations"][i]["success_rate"] for d in files)
+        if len(rates) == 2:  # the IQM of two seeds is their mean
+            assert mine.startswith(f"{sum(rates) / 2:.2f} [")
+        assert f"{len(files)} seed" in mine
+    for task, value in reported.TRANSFER.items():
+        label = task.split("-")[1]
+        assert rows[f"DreamerfD, transfer to {label} (100 episodes)"][0] == f"{value:.2f}"
+
+
+def test_with_no_files_every_cell_says_so_and_no_level_is_claimed():
+    rows = _rows(paper_table.markdown([]))
+    assert len(rows) == 3 + 1 + 5 + 3 + 5
+    for _paper, mine, level, command in rows.values():
+        assert mine == "no submission yet" and level in ("—", "not yet measured")
+        assert re.search(r"needlebench (run|eval) ", command)
