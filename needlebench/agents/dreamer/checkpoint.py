@@ -11,16 +11,14 @@ plain data, loaded with ``weights_only`` (:func:`~needlebench.untrusted.load_tor
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import torch
 
 from ...atomic import atomic_path
 from ...untrusted import load_torch
 
-if TYPE_CHECKING:
-    from .agent import Dreamer
-
+Dreamer = Any  # .agent.Dreamer (not imported: it imports this module)
 MODEL = "model.pt"
 #: World-model modules acting never reads.
 HEADS = ("decoder.", "reward.", "discount.")
