@@ -11,20 +11,8 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from . import dsa, fsm
-from .actions import (
-    ACTIONS,
-    IDLE,
-    N_ACTIONS,
-    WORKSPACE_MM,
-)
-from .arguments import (
-    RENDER_MODES,
-    STATE_HIGH,
-    STATE_LOW,
-    check_arguments,
-    observation_space,
-    reset_poses,
-)
+from .actions import ACTIONS, IDLE, N_ACTIONS, WORKSPACE_MM
+from .arguments import RENDER_MODES, STATE_HIGH, STATE_LOW, check_arguments, observation_space, reset_poses
 from .camera import Camera
 from .needle_spec import make_needle
 from .needles import Needle, sample_needle

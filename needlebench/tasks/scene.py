@@ -22,30 +22,24 @@ from __future__ import annotations
 import numpy as np
 
 from ._pybullet import p
-from .actions import JAW_LENGTH_MM, JAW_OPEN_RAD
+from .actions import JAW_OPEN_RAD
+from .bodies import (
+    GRAVITY_MM,
+    PLANE_HALF_MM,
+    RED,
+    SIM_PER_MM,
+    SUBSTEPS,
+    TIME_STEP,
+    build_gripper,
+    build_shaft,
+    mm,
+    needle_shapes,
+    yaw_quat,
+)
 from .needles import Needle
-from .versions import SHAFT_GREY, V0, GripperLook
+from .versions import V0, GripperLook
 
-SIM_PER_MM = 0.1  # simulator units per millimetre
-TIME_STEP = 1.0 / 240.0
-SUBSTEPS = 8  # physics steps per environment step
-GRAVITY_MM = -9810.0  # mm / s^2
-
-_JAW_THICK, _JAW_DEPTH = 1.0, 2.0  # mm, along the opening direction / the hinge axis
 _GRASP_TOLERANCE_MM = 0.1
-PLANE_HALF_MM = 100.0  # the plane is 200 × 200 mm, centred on the workspace
-
-RED, GREEN, BLUE = (1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (0.0, 0.0, 1.0, 1.0)
-
-
-def _s(v):
-    """Millimetres (scalar or sequence) to simulator units."""
-    return np.asarray(v, dtype=float) * SIM_PER_MM
-
-
-def yaw_quat(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2)))
-
 
 class Scene:
     """A plane, a gripper and (after :meth:`place_needle`) a needle in one physics client."""
@@ -63,7 +57,7 @@ class Scene:
         p.setPhysicsEngineParameter(
             numSolverIterations=50, deterministicOverlappingPairs=1, physicsClientId=cid
         )
-        half = _s([PLANE_HALF_MM, PLANE_HALF_MM, 1.0])
+        half = mm([PLANE_HALF_MM, PLANE_HALF_MM, 1.0])
         # A body without a visual shape is drawn from its collision shape, so the collision
         # plane carries a tiny visual far below the scene instead (a box: quick to build).
         hidden = p.createVisualShape(p.GEOM_BOX, halfExtents=[1e-3] * 3,
@@ -82,8 +76,9 @@ class Scene:
         )
         self._plane_z = -half[2]
         p.changeDynamics(self.plane, -1, lateralFriction=0.8, physicsClientId=cid)
-        self.gripper = self._build_gripper()
-        self.shaft = None if self.look.shaft_in_mask else self._build_shaft()
+        self.gripper, self._wrist_above_tip, self._shaft_above_base = build_gripper(
+            cid, self.look)
+        self.shaft = None if self.look.shaft_in_mask else build_shaft(cid, self.look)
         self.jaws = (0, 1)
         for link in (-1, *self.jaws):
             p.setCollisionFilterPair(self.gripper, self.plane, link, -1, 0, physicsClientId=cid)
@@ -95,102 +90,6 @@ class Scene:
         self.jaw_closed = False
 
     # ------------------------------------------------------------ construction
-
-    def _build_gripper(self) -> int:
-        cid, look = self.cid, self.look
-        jaw_half = _s([_JAW_THICK / 2, _JAW_DEPTH / 2, JAW_LENGTH_MM / 2])
-        wrist_half = _s([2.0, 1.5, 2.0])
-        hinge_z = _s(JAW_LENGTH_MM)
-        wrist_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=wrist_half, physicsClientId=cid)
-        # The wrist is drawn from the hinge up (the collision box's bottom face).
-        wrist_vis = _s(look.wrist_mm) / 2
-        wrist_at = [0, 0, wrist_vis[2] - wrist_half[2]]
-        shapes, halves, radii, lengths = [p.GEOM_BOX], [wrist_vis], [0], [0]
-        frames = [wrist_at]
-        if look.shaft_in_mask:
-            shapes, halves = shapes + [p.GEOM_CYLINDER], halves + [[0, 0, 0]]
-            radii, lengths = radii + [_s(look.shaft_radius_mm)], lengths + [_s(look.shaft_length_mm)]
-            frames.append(list(_s([0, 0, look.shaft_length_mm / 2]) + [0, 0, wrist_at[2] + wrist_vis[2]]))
-        base_vis = p.createVisualShapeArray(
-            shapeTypes=shapes, halfExtents=halves, radii=radii, lengths=lengths,
-            rgbaColors=[BLUE] * len(shapes), visualFramePositions=frames, physicsClientId=cid,
-        )
-        # A jaw is drawn from its tip up (past the hinge, into the wrist, when it is longer
-        # than the collision jaw), its inner face on the closing plane as the collision box's.
-        jaw_vis_half = _s(look.jaw_mm) / 2
-        jaw_col, jaw_vis = [], []
-        for side in (1, -1):
-            # Jaw box hangs below its hinge, offset to its side of the closing plane.
-            frame = [side * jaw_half[0], 0, -jaw_half[2]]
-            jaw_col.append(p.createCollisionShape(
-                p.GEOM_BOX, halfExtents=jaw_half, collisionFramePosition=frame, physicsClientId=cid
-            ))
-            vis_frame = [side * jaw_vis_half[0], 0, jaw_vis_half[2] - 2 * jaw_half[2]]
-            jaw_vis.append(p.createVisualShape(
-                p.GEOM_BOX, halfExtents=jaw_vis_half, visualFramePosition=vis_frame,
-                rgbaColor=BLUE, physicsClientId=cid,
-            ))
-        body = p.createMultiBody(
-            baseMass=0,
-            baseCollisionShapeIndex=wrist_col,
-            baseVisualShapeIndex=base_vis,
-            basePosition=[0, 0, hinge_z + wrist_half[2]],
-            baseInertialFramePosition=[0, 0, 0],
-            linkMasses=[0.05, 0.05],
-            linkCollisionShapeIndices=jaw_col,
-            linkVisualShapeIndices=jaw_vis,
-            linkPositions=[[0, 0, -wrist_half[2]]] * 2,
-            linkOrientations=[[0, 0, 0, 1]] * 2,
-            linkInertialFramePositions=[[0, 0, -jaw_half[2]]] * 2,
-            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2,
-            linkParentIndices=[0, 0],
-            linkJointTypes=[p.JOINT_REVOLUTE] * 2,
-            linkJointAxis=[[0, -1, 0], [0, 1, 0]],
-            physicsClientId=cid,
-        )
-        for j in (0, 1):
-            p.changeDynamics(body, j, lateralFriction=1.5, physicsClientId=cid)
-        self._wrist_above_tip = hinge_z + wrist_half[2]
-        # The shaft body's centre above the gripper's base (the top of the drawn wrist, then
-        # half the shaft).
-        self._shaft_above_base = wrist_at[2] + wrist_vis[2] + _s(look.shaft_length_mm / 2)
-        return body
-
-    def _build_shaft(self) -> int:
-        """The shaft alone, drawn without collision in :data:`SHAFT_GREY`."""
-        cid, look = self.cid, self.look
-        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=_s(look.shaft_radius_mm),
-                                  length=_s(look.shaft_length_mm), rgbaColor=SHAFT_GREY,
-                                  physicsClientId=cid)
-        return p.createMultiBody(0, -1, vis, basePosition=[0, 0, 0], physicsClientId=cid)
-
-    def _needle_shapes(self, needle: Needle) -> tuple[int, int]:
-        cid = self.cid
-        kinds = [p.GEOM_CAPSULE] * len(needle.pieces)
-        col = p.createCollisionShapeArray(
-            shapeTypes=kinds,
-            radii=[_s(pc.radius) for pc in needle.pieces],
-            lengths=[_s(pc.length) for pc in needle.pieces],
-            collisionFramePositions=[_s(pc.position) for pc in needle.pieces],
-            collisionFrameOrientations=[pc.quaternion for pc in needle.pieces],
-            physicsClientId=cid,
-        )
-        if needle.mesh_path:
-            vis = p.createVisualShape(
-                p.GEOM_MESH, fileName=needle.mesh_path, meshScale=[SIM_PER_MM] * 3,
-                visualFramePosition=_s(needle.mesh_offset), rgbaColor=GREEN, physicsClientId=cid,
-            )
-        else:
-            vis = p.createVisualShapeArray(
-                shapeTypes=kinds,
-                radii=[_s(pc.radius) for pc in needle.pieces],
-                lengths=[_s(pc.length) for pc in needle.pieces],
-                visualFramePositions=[_s(pc.position) for pc in needle.pieces],
-                visualFrameOrientations=[pc.quaternion for pc in needle.pieces],
-                rgbaColors=[GREEN] * len(kinds),
-                physicsClientId=cid,
-            )
-        return col, vis
 
     # ------------------------------------------------------------ episode setup
 
@@ -205,11 +104,11 @@ class Scene:
         cid = self.cid
         p.resetSimulation(physicsClientId=cid)
         self._build()
-        col, vis = self._needle_shapes(needle)
+        col, vis = needle_shapes(self.cid, needle)
         self.needle = needle
         self.needle_body = p.createMultiBody(
             baseMass=0.01, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
-            basePosition=_s([xy[0], xy[1], needle.wire_radius]), baseOrientation=yaw_quat(yaw),
+            basePosition=mm([xy[0], xy[1], needle.wire_radius]), baseOrientation=yaw_quat(yaw),
             physicsClientId=cid,
         )
         p.changeDynamics(
@@ -230,7 +129,7 @@ class Scene:
     # ------------------------------------------------------------ control
 
     def _set_base(self, tip: np.ndarray, yaw: float) -> None:
-        pos = _s(tip) + [0, 0, self._wrist_above_tip]
+        pos = mm(tip) + [0, 0, self._wrist_above_tip]
         p.resetBasePositionAndOrientation(self.gripper, pos, yaw_quat(yaw), physicsClientId=self.cid)
         if self.shaft is not None:
             p.resetBasePositionAndOrientation(self.shaft, pos + [0, 0, self._shaft_above_base],
@@ -265,7 +164,7 @@ class Scene:
     def _both_jaws_touch(self) -> bool:
         if self.needle_body is None:
             return False
-        d = _s(_GRASP_TOLERANCE_MM)
+        d = mm(_GRASP_TOLERANCE_MM)
         return all(
             p.getClosestPoints(self.gripper, self.needle_body, d, linkIndexA=j,
                                physicsClientId=self.cid)
