@@ -31,7 +31,8 @@ import needlebench  # noqa: F401
 from needlebench.agents.demos import collect_demos
 from needlebench.agents.dreamer.agent import WM_ACTIONS
 from needlebench.agents.dreamer.nets import scale_image
-from needlebench.agents.registry import from_checkpoint, make_agent, parse_set
+from needlebench.agents.overrides import parse_set
+from needlebench.agents.registry import from_checkpoint, make_agent
 from needlebench.agents.replay import Replay
 from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.protocols.specs import PROTOCOLS

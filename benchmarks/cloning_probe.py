@@ -16,7 +16,8 @@ import numpy as np
 import torch
 
 from needlebench.agents.cloning.data import Labelled, label_demonstrations
-from needlebench.agents.registry import make_agent, parse_set
+from needlebench.agents.overrides import parse_set
+from needlebench.agents.registry import make_agent
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory, evaluate
 from needlebench.seeds import PROBE_SEED, demo_seed

@@ -12,7 +12,8 @@ import time
 import torch
 
 from needlebench.agents.cloning.data import Labelled, labelled_episode
-from needlebench.agents.registry import make_agent, parse_set
+from needlebench.agents.overrides import parse_set
+from needlebench.agents.registry import make_agent
 from needlebench.agents.scripted import ScriptedAgent
 from needlebench.protocols.runner import env_factory
 from needlebench.seeds import PROBE_SEED

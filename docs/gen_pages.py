@@ -33,7 +33,7 @@ from needlebench.leaderboard import pages
 from needlebench.leaderboard.cells import REFERENCE, eval_estimate, groups
 from needlebench.leaderboard.submissions import load_submissions
 from needlebench.leaderboard.tables import Table, eval_table, markdown, training_table
-from needlebench.protocols.runner import run_name
+from needlebench.protocols.names import run_name
 from needlebench.protocols.specs import PROTOCOLS
 from needlebench.tasks import heldout, needles
 from needlebench.tasks.actions import STATE_FIELDS

@@ -6,8 +6,7 @@ Importing the package registers every task id with Gymnasium, so both
 """
 
 from .tasks.registry import TASKS, register_all
-
-__version__ = "0.1.0"
+from .version import __version__
 
 register_all()
 

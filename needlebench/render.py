@@ -97,8 +97,8 @@ def render_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
     training task by default. An outside agent is rebuilt only with ``trust_code`` (that runs
     its code)."""
     from .agents.registry import restore
+    from .protocols.episodes import env_factory
     from .protocols.guard import checked_act
-    from .protocols.runner import env_factory
     from .protocols.specs import get_protocol
 
     run, agent = restore(checkpoint, trust_code=trust_code)

@@ -10,12 +10,12 @@ from pathlib import Path
 import pytest
 
 import needlebench
-from needlebench.agents.marks import SaveAtMarks
 from needlebench.agents.registry import lookup
 from needlebench.cli import main
 from needlebench.leaderboard import submissions as subs
 from needlebench.leaderboard.pages import render
 from needlebench.protocols import results
+from needlebench.protocols.marks import SaveAtMarks
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "needlebench-reinforce"
@@ -289,7 +289,7 @@ def test_an_sb3_loop_saves_at_the_protocol_s_marks(tmp_path, monkeypatch):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from needlebench.agents.marks import sb3_callback
+    from needlebench.protocols.marks import sb3_callback
     from needlebench.tasks.wrappers import make_env
 
     monkeypatch.setitem(PROTOCOLS, TINY.id, TINY)

@@ -13,59 +13,16 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
+from ..version import __version__
 from . import outside
 from .base import Agent, same_config
+from .overrides import typed_overrides
 from .random import RandomAgent
-from .run_config import RunConfig, as_dict, read_run_record
+from .run_config import RunConfig, read_run_record
 from .scripted import ScriptedAgent
-
-#: Config fields that ``--set`` cannot change: what names the preset or the variant.
-FIXED = frozenset({"preset", "policy"})
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """How to build an agent: ``build(run)``; its presets (``configs(preset)`` is the variant's
-    typed config on that preset) and its default preset; ``configs`` None: no hyperparameters.
-    ``supervision(config)`` is what it learns from with that config (a config of a results
-    file); an outside agent has its class ``cls`` and how it was found, ``origin`` (its
-    ``entry``, the name it was looked up by, its distribution where an entry point says it;
-    None: needlebench's own, whose class is ``entry``); :meth:`origin_record` says the rest when
-    a file needs it."""
-
-    build: Callable[[RunConfig], Agent]
-    configs: Callable[[str], Any] | None = None
-    presets: tuple[str, ...] = ()
-    default: Callable[[], str] | None = None
-    family: str = "baseline"
-    supervision: Callable[[Mapping[str, Any]], str] = lambda config: "none"
-    name: str = ""
-    origin: Mapping[str, Any] | None = None
-    cls: type | None = None
-    entry: str = ""  # a built-in agent's class, module:ClassName (its files' origin entry)
-
-    def fields(self, preset: str) -> dict[str, Any]:
-        """The settable hyperparameters on ``preset`` and their values (``--set key=value``)."""
-        if self.configs is None:
-            return {}
-        return {k: v for k, v in as_dict(self.configs(preset)).items() if k not in FIXED}
-
-    @property
-    def source(self) -> str:
-        """Where it comes from, as ``needlebench list`` shows it."""
-        if self.origin is None:
-            return "needlebench"
-        dist, version = self.origin["dist"] or outside.distribution_of(self.cls)
-        return f"{dist} {version}" if dist else f"{self.origin['entry']} (no distribution)"
-
-    def origin_record(self) -> dict:
-        """An outside agent's ``agent.origin``: entry, distribution, version and source digest
-        (hashed now, from the code installed now)."""
-        return outside.origin(self.cls, self.origin["entry"], self.origin["dist"])
-
+from .spec import AgentSpec
 
 # ---- the agents ---------------------------------------------------------------------------
 
@@ -221,8 +178,6 @@ def origin_of(run: RunConfig, agent: Agent, commit: str | None = None) -> dict:
     spec = spec_of(run)
     if spec.origin is not None:
         return spec.origin_record()
-    from .. import __version__
-
     cls = type(agent)
     return {**outside.origin(cls, f"{cls.__module__}:{cls.__qualname__}",
                              ("needlebench", __version__)), "commit": commit}
@@ -323,50 +278,3 @@ def restore(directory: str | os.PathLike, device: str | None = None,
                          f"overrides {record.get('overrides') or {}}")
     agent.load(directory)
     return run, agent
-
-
-# ---- typed overrides ----------------------------------------------------------------------
-
-def _parse(agent: str, key: str, value: Any, default: Any) -> Any:
-    kind = type(default)
-    if isinstance(value, str) and kind is not str:
-        text = value.strip().lower()
-        try:
-            if kind is bool:
-                if text not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError
-                return text in ("true", "1", "yes")
-            return kind(text)
-        except ValueError:
-            raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}") from None
-    if kind is float and type(value) is int:
-        return float(value)
-    if type(value) is not kind:
-        raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}")
-    return value
-
-
-def typed_overrides(agent: str, defaults: Mapping[str, Any],
-                    overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``overrides`` typed like ``defaults``, without those equal to the default. Unknown keys
-    are refused with the list of valid ones."""
-    out = {}
-    for key, value in (overrides or {}).items():
-        if key not in defaults:
-            raise ValueError(f"{agent} has no hyperparameter {key!r}; valid: "
-                             f"{', '.join(sorted(defaults))}")
-        typed = _parse(agent, key, value, defaults[key])
-        if typed != defaults[key]:  # the preset's own value changes nothing
-            out[key] = typed
-    return out
-
-
-def parse_set(items: list[str]) -> dict[str, str]:
-    """``["key=value", ...]`` (the CLI's ``--set``) as a mapping; later keys win."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        out[key.strip()] = value.strip()
-    return out

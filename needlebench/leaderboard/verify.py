@@ -165,8 +165,8 @@ def verify(file: str | os.PathLike, checkpoint: str | os.PathLike | None = None,
     import torch
 
     from ..agents.run_config import RUN_RECORD
+    from ..protocols.checks import check_device
     from ..protocols.parallel import check_workers, play
-    from ..protocols.runner import check_device
 
     file = Path(file)
     if not file.is_file():

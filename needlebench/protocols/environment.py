@@ -8,6 +8,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from ..version import __version__
+
 
 def _git() -> dict:
     root = Path(__file__).resolve().parents[2]
@@ -35,8 +37,6 @@ def _cpu_model() -> str | None:
 
 def environment() -> dict[str, Any]:
     """Hardware, versions and git state for a results file."""
-    import needlebench
-
     try:
         import torch
 
@@ -51,7 +51,7 @@ def environment() -> dict[str, Any]:
         "hardware": {"machine": platform.machine(), "processor": platform.processor(),
                      "cpu_model": _cpu_model(), "torch_cpu_capability": simd,
                      "cpu_count": os.cpu_count(), "gpu": gpu},
-        "versions": {"python": platform.python_version(), "needlebench": needlebench.__version__,
+        "versions": {"python": platform.python_version(), "needlebench": __version__,
                      "torch": torch_version},
         "git": _git(),
     }

@@ -3,7 +3,7 @@
 - :func:`evaluate_weights`: an agent class (built-in or outside) built with ``--set`` and its
   ``load`` reading a directory that has no ``run.json`` (weights saved by someone's own loop);
 - :func:`evaluate_marks`: a training protocol's marks, evaluated afterwards from the weights
-  saved at each (``DIR/step-{step}``, e.g. by :mod:`needlebench.agents.marks`); the file says so
+  saved at each (``DIR/step-{step}``, e.g. by :mod:`needlebench.protocols.marks`); the file says so
   (``agent.evaluated: "after-training"``);
 - :func:`evaluate_policy` (``needlebench.evaluate``): any callable ``policy(obs) -> int`` (with
   an optional ``policy.reset()``), on an evaluation protocol.
@@ -27,13 +27,15 @@ from ..atomic import check_new
 from ..tasks.registry import DEFAULT_TASK
 from ..untrusted import NAME
 from . import results
+from .checks import check_task_and_seed, set_threads
 from .digest import checkpoint_digest
 from .environment import environment
 from .guard import checked_load
+from .names import run_name
 from .parallel import by_task, play_serial
 from .run_dir import check_out_dir
-from .runner import _agent_record, _set_threads, _write_results, check_task_and_seed, run_name
 from .specs import get_protocol
+from .writer import agent_record, write_results
 
 EXTERNAL = "external"  # the training protocol in the names of files of policies trained elsewhere
 AFTER_TRAINING = "after-training"  # the suffix of a file of marks evaluated afterwards
@@ -65,15 +67,15 @@ def evaluate_weights(agent: str, checkpoint: str | os.PathLike, protocol: str,
     name = run_name(run.agent, task, EXTERNAL, seed, run.config_hash if run.overrides else None,
                     spec.id)
     path = check_new(out / f"{name}.json")
-    _set_threads(threads)
+    set_threads(threads)
     loaded = checked_load(spec_of(run).build(run), directory)
     digest = checkpoint_digest(directory)
     seeds, t0, env = spec.eval_seeds(seed), time.perf_counter(), environment()
     evaluations = _evaluations(loaded, trained_steps, spec.tasks_for(task), seeds)
-    data = results.build(spec.id, task, _agent_record(run, loaded, trained_steps,
+    data = results.build(spec.id, task, agent_record(run, loaded, trained_steps,
                                                       env["git"]["commit"]),
                          seed, seeds, evaluations, time.perf_counter() - t0, env, digest)
-    return _write_results(path, data)
+    return write_results(path, data)
 
 
 def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathLike = "runs", *,
@@ -100,16 +102,16 @@ def evaluate_marks(agent: str, template: str, protocol: str, out: str | os.PathL
     name = run_name(run.agent, task, spec.id, seed, run.config_hash if run.overrides else None,
                     AFTER_TRAINING)  # never the name of the run that saved the marks
     path = check_new(out / f"{name}.json")
-    _set_threads(threads)
+    set_threads(threads)
     seeds, t0, env, evaluations = spec.eval_seeds(seed), time.perf_counter(), environment(), []
     for step, directory in dirs.items():
         loaded = checked_load(spec_of(run).build(run), directory)
         evaluations += _evaluations(loaded, step, (task,), seeds)
-    record = {**_agent_record(run, loaded, commit=env["git"]["commit"]),
+    record = {**agent_record(run, loaded, commit=env["git"]["commit"]),
               "evaluated": AFTER_TRAINING}
     data = results.build(spec.id, task, record, seed, seeds, evaluations,
                          time.perf_counter() - t0, env, checkpoint_digest(dirs[max(dirs)]))
-    return _write_results(path, data)
+    return write_results(path, data)
 
 
 class PolicyAgent(Agent):
@@ -180,4 +182,4 @@ def evaluate_policy(policy: Callable[[Any], int], protocol: str, *,
               "origin": _policy_origin(policy)}
     data = results.build(spec.id, task, record, seed, seeds, evaluations,
                          time.perf_counter() - t0, env)
-    return _write_results(path, data)
+    return write_results(path, data)

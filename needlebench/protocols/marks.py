@@ -17,6 +17,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+from .specs import get_protocol
+
 
 class SaveAtMarks:
     """``saver(env_steps)`` after each environment step: at every evaluation mark of
@@ -24,8 +26,6 @@ class SaveAtMarks:
 
     def __init__(self, protocol: str, template: str,
                  save: Callable[[Path], Any]) -> None:
-        from ..protocols.specs import get_protocol
-
         spec = get_protocol(protocol)
         if not spec.trains:
             raise ValueError(f"protocol {spec.id!r} has no training marks")

@@ -23,6 +23,7 @@ from multiprocessing.connection import wait
 from typing import Any, Sequence
 
 from ..agents.base import Agent
+from .episodes import env_factory, evaluate
 from .guard import AgentError
 from .watchdog import explicit_limit
 
@@ -53,8 +54,6 @@ def check_workers(workers: int | None, n_episodes: int) -> int:
 
 def play_serial(agent: Agent, episodes: Sequence[Episode]) -> list[dict]:
     """The episodes in this process, one environment per run of consecutive tasks."""
-    from .runner import env_factory, evaluate
-
     records: list[dict] = []
     i = 0
     while i < len(episodes):
@@ -203,12 +202,12 @@ def _work(conn, device: str | None, threads: int, act_timeout: float | None = No
     import torch
 
     torch.set_num_threads(threads)
-    import needlebench  # noqa: F401  (registers the tasks)
-
     from ..agents.registry import from_checkpoint
     from ..rollout import rollout
+    from ..tasks.registry import register_all
     from .guard import checked_act, checked_reset
-    from .runner import env_factory
+
+    register_all()
 
     agent, envs, bound = None, {}, None
     try:

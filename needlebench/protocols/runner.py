@@ -13,119 +13,35 @@ run's is its final checkpoint's).
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import os
 import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import gymnasium as gym
 
 from ..agents.base import Agent
-from ..agents.registry import build, origin_of, resolve, restore, spec_of
+from ..agents.registry import build, resolve, restore, spec_of
 from ..agents.run_config import RunConfig, read_run_record
-from ..atomic import check_new, write_new
-from ..rollout import rollout
-from ..tasks.registry import TASKS
-from ..tasks.wrappers import make_env
+from ..atomic import check_new
 from . import results
+from .checks import check_device, check_task_and_seed, set_threads
 from .continuation import carry_on, recorded
 from .digest import checkpoint_digest
 from .environment import environment
-from .guard import AgentError, StepCount, checked_act, checked_reset, raised
+from .episodes import env_factory, evaluate
+from .guard import StepCount, raised
+from .names import results_name, run_dir_name
 from .parallel import Pool, by_task, check_workers, play
 from .progress import Progress
 from .run_dir import RunDir, RunOptions, check_out_dir
 from .specs import PROTOCOLS, Protocol, get_protocol
+from .writer import agent_record, write_results
 
 log = logging.getLogger(__name__)
-
-
-def env_factory(task: str, agent: Agent, **kwargs: Any) -> Callable[[], gym.Env]:
-    """Environments with the agent's observations and Virtual Clutch (``kwargs``: more
-    arguments of the env, e.g. ``render_mode``)."""
-    return lambda: make_env(task, agent.obs_mode, agent.h_clutch, **kwargs)
-
-
-def evaluate(agent: Agent, env: gym.Env, seeds: list[int]) -> list[dict]:
-    """One episode per seed, actions from ``agent.act``; returns the per-episode records.
-    An agent that breaks the interface ends it (:class:`~.guard.AgentError`, naming the
-    episode)."""
-    agent.bind(env)
-    act, episodes = checked_act(agent), []
-    task = env.spec.id if env.spec is not None else "its task"
-    for seed in seeds:
-        act.episode = f"episode seed {seed} on {task}"
-        try:
-            checked_reset(agent, act.episode)
-            episodes.append(rollout(env, act, seed)[0])
-        except AgentError as exc:
-            raise AgentError(f"{exc} ({act.episode})") from None
-    return episodes
-
-
-def _agent_record(run: RunConfig, agent: Agent, trained_steps: int | None = None,
-                  commit: str | None = None) -> dict:
-    """A results file's ``agent``: the run's identity, what it learns from, where its code is
-    from (``origin``; needlebench's own with ``commit``)."""
-    record = {"name": run.agent, "preset": run.preset, "config_hash": run.config_hash,
-              "config": run.config_dict(), "overrides": dict(run.overrides),
-              "supervision": agent.supervision, "origin": origin_of(run, agent, commit)}
-    if trained_steps is not None:
-        record["trained_steps"] = trained_steps
-    return record
-
-
-def check_task_and_seed(task: str, seed: Any) -> None:
-    """Refuse a task id that is not needlebench's (``needlebench list``) and a seed outside
-    [0, 2**31)."""
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r} (see `needlebench list`)")
-    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
-        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
-
-
-def check_device(device: str | None) -> None:
-    """Refuse a torch device that does not parse or is not present on this machine."""
-    if device is None:
-        return
-    import torch
-
-    try:
-        kind = torch.device(device).type
-    except (RuntimeError, TypeError):
-        raise ValueError(f"unknown torch device {device!r} (e.g. cpu, cuda, cuda:1)") from None
-    if kind == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device {device!r} asked for, but CUDA is not available here")
-    if kind == "mps" and not torch.backends.mps.is_available():
-        raise ValueError(f"device {device!r} asked for, but MPS is not available here")
-    if kind not in ("cpu", "cuda", "mps"):
-        raise ValueError(f"device {device!r} is not supported (cpu, cuda or mps)")
-
-
-def run_name(agent: str, task: str, protocol: str, seed: int, config_hash: str | None = None,
-             evaluation: str | None = None) -> str:
-    """A run's directory and results-file stem: ``<agent>-<task>-<protocol>-s<seed>``, then
-    ``-<config hash>`` for a run with overrides, then ``-<evaluation protocol>`` for an
-    evaluation of its checkpoint."""
-    parts = [f"{agent}-{task}-{protocol}-s{seed}", config_hash, evaluation]
-    return "-".join(p for p in parts if p)
-
-
-def results_name(run: RunConfig, spec: Protocol, until: int | None = None) -> str:
-    """A training run's results file: ``<run dir>.json``, ``<run dir>-at<until>.json`` when
-    it stops at mark ``until`` before its protocol's end."""
-    stopped = f"-at{until}" if until and until < spec.train_steps else ""
-    return f"{run_dir_name(run)}{stopped}.json"
-
-
-def run_dir_name(run: RunConfig, evaluation: str | None = None) -> str:
-    """:func:`run_name` of ``run`` (its config hash when it has overrides)."""
-    return run_name(run.agent, run.task, run.protocol, run.seed,
-                    run.config_hash if run.overrides else None, evaluation)
 
 
 def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: str | os.PathLike,
@@ -153,7 +69,7 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
                   task=task, protocol=spec.id, device=options.device, threads=options.threads)
     workers = check_workers(options.eval_workers, spec.eval_episodes)
     out = check_out_dir(out)
-    _set_threads(run.threads)
+    set_threads(run.threads)
     check_new(out / results_name(run, spec, options.until))  # a finished run is not run again
     agent = build(run)
     folder = RunDir(out / run_dir_name(run))
@@ -161,13 +77,6 @@ def train(agent_name: str, task: str, protocol: str | Protocol, seed: int, out: 
         origin = (carry_on(options.continue_from, folder, run, agent, spec)
                   if options.continue_from else recorded(folder))
         return _train(run, agent, spec, out, folder, progress, options, workers, origin)
-
-
-def _set_threads(threads: int | None) -> None:
-    if threads is not None:
-        import torch
-
-        torch.set_num_threads(threads)
 
 
 class _Stopped(BaseException):
@@ -250,11 +159,11 @@ def _train(run: RunConfig, agent: Agent, spec: Protocol, out: Path, folder: RunD
     commit = run_env.get("git", {}).get("commit")
     final = folder.checkpoint
     stopped = until if until < spec.train_steps else None
-    data = results.build(spec.id, task, _agent_record(run, agent, commit=commit), seed, seeds,
+    data = results.build(spec.id, task, agent_record(run, agent, commit=commit), seed, seeds,
                          evaluations, time.perf_counter() - t0, run_env,
                          checkpoint_digest(final) if final.is_dir() else None,
                          stopped_at=stopped, continued_from=origin)
-    return _write_results(out / results_name(run, spec, stopped), data)
+    return write_results(out / results_name(run, spec, stopped), data)
 
 
 def _call_train(run: RunConfig, agent: Agent, make_env, spec: Protocol, callback, run_dir: Path,
@@ -289,16 +198,6 @@ def _resumed(run_env: dict, start: int) -> dict:
     return run_env
 
 
-def _write_results(path: Path, data: dict) -> Path:
-    """Write a results file the runner built, after checking it (a failure is a bug here),
-    under a name not yet taken (:func:`~needlebench.atomic.write_new`)."""
-    found = results.problems(data)
-    if found:
-        raise RuntimeError(f"the run produced an invalid results file {path.name}: "
-                           + "; ".join(found))
-    return write_new(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
-
-
 def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str | os.PathLike,
                         device: str | None = None, threads: int | None = None,
                         trust_code: bool = False, workers: int | None = 1) -> Path:
@@ -321,7 +220,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     digest = checkpoint_digest(checkpoint)  # of what is loaded next
     out = check_out_dir(out)
     if workers == 1:
-        _set_threads(threads)
+        set_threads(threads)
     run, agent = restore(checkpoint, device=device, trust_code=trust_code)
     name = check_new(out / f"{run_dir_name(run, spec.id)}.json")
     seed, train_task = run.seed, run.task
@@ -333,7 +232,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, protocol: str, out: str |
     records = by_task(episodes, play(agent, checkpoint, episodes, workers, device, threads))
     evaluations = [results.evaluation(trained, task, records[task]) for task in tasks]
     env = environment()
-    record = _agent_record(run, agent, trained, env["git"]["commit"])
+    record = agent_record(run, agent, trained, env["git"]["commit"])
     data = results.build(spec.id, train_task, record, seed, seeds, evaluations,
                          time.perf_counter() - t0, env, checkpoint=digest)
-    return _write_results(name, data)
+    return write_results(name, data)

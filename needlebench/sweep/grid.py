@@ -37,14 +37,14 @@ class Job:
     def run_name(self) -> str:
         """The training run's directory under ``out`` (the runner's naming; a sweep sets no
         overrides)."""
-        from ..protocols.runner import run_name
+        from ..protocols.names import run_name
 
         return run_name(self.agent, self.task, self.train_protocol, self.seed)
 
     @property
     def name(self) -> str:
         """The results file's stem (the runner's naming)."""
-        from ..protocols.runner import run_name
+        from ..protocols.names import run_name
 
         return run_name(self.agent, self.task, self.train_protocol, self.seed,
                         evaluation=self.evaluation)
