@@ -19,7 +19,7 @@ from needlebench.seeds import training_seed
 from needlebench.tasks.actions import IDLE, X_MINUS, X_PLUS, Y_MINUS, Y_PLUS
 from needlebench.tasks.wrappers import VirtualClutch
 
-TINY = Protocol("test-cloning", "test-sized", train_steps=60, eval_every=20, eval_episodes=2,
+TINY = Protocol(id="test-cloning", note="test-sized", train_steps=60, eval_every=20, eval_episodes=2,
                 demo_steps=60)
 TASK = "NeedlePick-Standard-v0"
 

@@ -13,11 +13,11 @@ from needlebench.protocols.runner import train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 
 TASK = "NeedlePick-Standard-v0"
-SHORT = Protocol("test-short", "test-sized", train_steps=20, eval_every=20, eval_episodes=1,
+SHORT = Protocol(id="test-short", note="test-sized", train_steps=20, eval_every=20, eval_episodes=1,
                  demo_steps=30)
-LONG = Protocol("test-long", "test-sized", train_steps=40, eval_every=20, eval_episodes=1,
+LONG = Protocol(id="test-long", note="test-sized", train_steps=40, eval_every=20, eval_episodes=1,
                 demo_steps=30)
-OTHER = Protocol("test-other", "test-sized", train_steps=40, eval_every=40, eval_episodes=1,
+OTHER = Protocol(id="test-other", note="test-sized", train_steps=40, eval_every=40, eval_episodes=1,
                  demo_steps=30)
 
 

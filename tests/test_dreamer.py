@@ -214,7 +214,7 @@ def test_killed_run_resumes_from_its_checkpoint_with_its_replay(tmp_path, monkey
     from needlebench.protocols.runner import train
     from needlebench.protocols.specs import PROTOCOLS, Protocol
 
-    spec = Protocol("test-resume", "test-sized", train_steps=240, eval_every=120,
+    spec = Protocol(id="test-resume", note="test-sized", train_steps=240, eval_every=120,
                     eval_episodes=1, demo_steps=30)
     monkeypatch.setitem(PROTOCOLS, spec.id, spec)
     update, made = Dreamer.update, []

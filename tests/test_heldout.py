@@ -93,7 +93,7 @@ def test_scripted_demonstrator_grasps_heldout_needles(task):
 
 
 def test_family_transfer_results_of_a_checkpoint(tmp_path, monkeypatch):
-    tiny = Protocol("test-heldout", "test-sized", train_steps=20, eval_every=20, eval_episodes=1)
+    tiny = Protocol(id="test-heldout", note="test-sized", train_steps=20, eval_every=20, eval_episodes=1)
     quick = dataclasses.replace(PROTOCOLS["family-transfer"], eval_episodes=2)
     monkeypatch.setitem(PROTOCOLS, tiny.id, tiny)
     monkeypatch.setitem(PROTOCOLS, quick.id, quick)

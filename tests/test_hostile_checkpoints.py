@@ -19,7 +19,7 @@ from needlebench.protocols.digest import checkpoint_digest
 from needlebench.protocols.runner import train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 
-TINY = Protocol("test-hostile-ckpt", "test-sized", train_steps=40, eval_every=20, eval_episodes=2)
+TINY = Protocol(id="test-hostile-ckpt", note="test-sized", train_steps=40, eval_every=20, eval_episodes=2)
 TASK = "NeedlePick-Standard-v0"
 AGENTS = {"dreamerfd": "tiny", "bc": "tiny", "ppo": "tiny"}
 

@@ -20,9 +20,9 @@ from needlebench.protocols.specs import PROTOCOLS, Protocol
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "needlebench-reinforce"
 ENTRY = "needlebench_reinforce.agent:Reinforce"
-TRANSFER = Protocol("test-outside-transfer", "test", 0, 0, 2,
+TRANSFER = Protocol(id="test-outside-transfer", note="test", train_steps=0, eval_every=0, eval_episodes=2,
                     eval_tasks=("NeedlePick-Standard-v0", "NeedlePick-Small-v0"))
-TINY = Protocol("test-outside", "test-sized", train_steps=20, eval_every=10, eval_episodes=1)
+TINY = Protocol(id="test-outside", note="test-sized", train_steps=20, eval_every=10, eval_episodes=1)
 
 
 @pytest.fixture

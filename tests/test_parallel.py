@@ -13,8 +13,8 @@ from needlebench.protocols.run_dir import RunOptions
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 
-TINY = Protocol("test-parallel", "test-sized", train_steps=40, eval_every=20, eval_episodes=3)
-TRANSFER = Protocol("paper-robustness", "test", 0, 0, 3,
+TINY = Protocol(id="test-parallel", note="test-sized", train_steps=40, eval_every=20, eval_episodes=3)
+TRANSFER = Protocol(id="paper-robustness", note="test", train_steps=0, eval_every=0, eval_episodes=3,
                     eval_tasks=("NeedlePick-Standard-v0", "NeedlePick-Small-v0"))
 TASK = "NeedlePick-Standard-v0"
 HOOKS = Path(__file__).with_name("eval_hooks")  # its sitecustomize: the workers' episode hook

@@ -12,7 +12,7 @@ from needlebench.protocols import results
 from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol, get_protocol
 
-TINY = Protocol("test-tiny", "test-sized", train_steps=60, eval_every=20, eval_episodes=2)
+TINY = Protocol(id="test-tiny", note="test-sized", train_steps=60, eval_every=20, eval_episodes=2)
 
 
 @pytest.fixture(autouse=True)
@@ -253,7 +253,7 @@ def test_eval_checkpoint_of_another_agent_is_refused(tmp_path, recorder):
 def test_eval_protocol_on_a_checkpoint(tmp_path, monkeypatch):
     import needlebench.protocols.specs as specs
 
-    quick_eval = Protocol("paper-robustness", "test", 0, 0, 2,
+    quick_eval = Protocol(id="paper-robustness", note="test", train_steps=0, eval_every=0, eval_episodes=2,
                           eval_tasks=specs.ROBUSTNESS_TASKS)
     monkeypatch.setitem(PROTOCOLS, "paper-robustness", quick_eval)
     train("scripted", "NeedlePick-Standard-v0", TINY, 0, tmp_path)
@@ -279,7 +279,7 @@ def test_training_scalars_reach_tensorboard(tmp_path, monkeypatch, agent, loss):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     # 220 steps: PPO's two environments each finish an episode (horizon 100)
-    tiny = Protocol("test-tb", "test-sized", train_steps=220, eval_every=110, eval_episodes=1,
+    tiny = Protocol(id="test-tb", note="test-sized", train_steps=220, eval_every=110, eval_episodes=1,
                     demo_steps=30)
     monkeypatch.setitem(PROTOCOLS, tiny.id, tiny)
     train(agent, "NeedlePick-Standard-v0", tiny, 0, tmp_path, preset="tiny")

@@ -21,7 +21,7 @@ from needlebench.protocols.runner import evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 from needlebench.seeds import demo_seed, training_seed
 
-TINY = Protocol("test-runs", "test-sized", train_steps=60, eval_every=20, eval_episodes=2)
+TINY = Protocol(id="test-runs", note="test-sized", train_steps=60, eval_every=20, eval_episodes=2)
 TASK = "NeedlePick-Standard-v0"
 
 
@@ -127,7 +127,7 @@ def test_a_kill_between_the_checkpoint_and_its_progress_copy_resumes(tmp_path, m
 def test_a_run_checkpointed_before_a_field_was_removed_resumes(tmp_path, monkeypatch):
     """A progress file of another config hash resumes where its checkpoint's config differs only
     by fields at their neutral value (a removed ``prefill_random=0``), and is refused else."""
-    spec = Protocol("test-compat-resume", "test", train_steps=40, eval_every=20, eval_episodes=1,
+    spec = Protocol(id="test-compat-resume", note="test", train_steps=40, eval_every=20, eval_episodes=1,
                     demo_steps=20)
     monkeypatch.setitem(PROTOCOLS, spec.id, spec)
     from needlebench.agents.dreamer.agent import Dreamer
@@ -188,7 +188,7 @@ def test_demonstration_seeds_are_the_seed_s_own():
 def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path, monkeypatch):
     import needlebench.agents.dreamer.agent as dreamer
 
-    spec = Protocol("test-dreamer-resume", "test", train_steps=300, eval_every=150,
+    spec = Protocol(id="test-dreamer-resume", note="test", train_steps=300, eval_every=150,
                     eval_episodes=1, demo_steps=30)
     monkeypatch.setitem(PROTOCOLS, spec.id, spec)
     calls = []
@@ -219,7 +219,7 @@ def test_dreamer_resume_starts_its_next_episode_from_the_run_s_own_seed(tmp_path
 
 
 def test_checkpoints_carry_a_run_record_and_rebuild_their_agent(tmp_path):
-    quick = Protocol("paper-robustness", "test", 0, 0, 1,
+    quick = Protocol(id="paper-robustness", note="test", train_steps=0, eval_every=0, eval_episodes=1,
                      eval_tasks=("NeedlePick-Standard-v0",))
     train("ppo-state", TASK, TINY, 2, tmp_path, preset="tiny", progress=False,
           overrides={"n_epochs": "2"})
@@ -253,7 +253,7 @@ def test_results_carry_the_digest_of_their_checkpoint(tmp_path, monkeypatch):
     assert data["checkpoint"]["files"] == len([p for p in ckpt.rglob("*") if p.is_file()]) >= 2
     assert json.loads((ckpt / "run.json").read_text())["step"] == 60
     monkeypatch.setitem(PROTOCOLS, "paper-robustness", Protocol(
-        "paper-robustness", "test", 0, 0, 1, eval_tasks=(TASK,)))
+        id="paper-robustness", note="test", train_steps=0, eval_every=0, eval_episodes=1, eval_tasks=(TASK,)))
     evaluated = json.loads(evaluate_checkpoint(ckpt, "paper-robustness", tmp_path).read_text())
     assert evaluated["checkpoint"] == data["checkpoint"] and results.problems(evaluated) == []
     meta = ckpt / "agent.json"
@@ -366,7 +366,7 @@ def test_smoke_is_small_for_every_agent_that_has_its_preset():
 
 
 def test_a_run_prints_its_phases_without_a_terminal(tmp_path, capsys, monkeypatch):
-    spec = Protocol("test-phases", "test", train_steps=40, eval_every=20, eval_episodes=1,
+    spec = Protocol(id="test-phases", note="test", train_steps=40, eval_every=20, eval_episodes=1,
                     demo_steps=20)
     monkeypatch.setitem(PROTOCOLS, spec.id, spec)
     train("dreamerfd", TASK, spec, 0, tmp_path, preset="tiny")

@@ -16,7 +16,7 @@ from needlebench.protocols.runner import env_factory, evaluate, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 from needlebench.seeds import eval_seeds
 
-TINY = Protocol("test-ship", "test-sized", train_steps=40, eval_every=20, eval_episodes=3,
+TINY = Protocol(id="test-ship", note="test-sized", train_steps=40, eval_every=20, eval_episodes=3,
                 demo_steps=30)
 TASK = "NeedlePick-Standard-v0"
 LEADERBOARD = Path(__file__).resolve().parents[1] / "leaderboard"

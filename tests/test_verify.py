@@ -14,8 +14,8 @@ from needlebench.protocols import results
 from needlebench.protocols.runner import env_factory, evaluate, evaluate_checkpoint, train
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 
-TINY = Protocol("test-verify", "test-sized", train_steps=40, eval_every=20, eval_episodes=4)
-TRANSFER = Protocol("paper-robustness", "test", 0, 0, 3,
+TINY = Protocol(id="test-verify", note="test-sized", train_steps=40, eval_every=20, eval_episodes=4)
+TRANSFER = Protocol(id="paper-robustness", note="test", train_steps=0, eval_every=0, eval_episodes=3,
                     eval_tasks=("NeedlePick-Standard-v0", "NeedlePick-Small-v0"))
 TASK = "NeedlePick-Standard-v0"
 

@@ -95,7 +95,8 @@ def test_the_default_limit_is_for_outside_agents_only():
 
 
 def test_a_results_file_is_never_written_over(tmp_path, monkeypatch):
-    tiny = Protocol("test-watchdog-eval", "test", 0, 0, 1, eval_tasks=("NeedlePick-Standard-v0",))
+    tiny = Protocol(id="test-watchdog-eval", note="test", train_steps=0, eval_every=0, eval_episodes=1,
+                    eval_tasks=("NeedlePick-Standard-v0",))
     monkeypatch.setitem(PROTOCOLS, tiny.id, tiny)
 
     def evaluate():

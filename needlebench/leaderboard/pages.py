@@ -23,14 +23,12 @@ from .cells import BOOTSTRAP_REPS, BOOTSTRAP_SEED, REFERENCE, groups
 from .figures import EMA, bar_figure, curve_figure
 from .submissions import Record, load_submissions
 from .tables import (
-    FAMILY_LABELS,
-    NEEDLE_LABELS,
-    NOISE_LABELS,
     Table,
     apart,
     eval_table,
     html_table,
     markdown,
+    task_label,
     training_table,
 )
 
@@ -57,14 +55,11 @@ LEGEND = ("Cells with several seeds give the interquartile mean (IQM) of per-see
           "An outside agent's row names its distribution, version and source digest (the "
           "first 10 hex digits of the SHA-256 of its package's files; a replay checks all "
           "three against the code installed).")
-#: The evaluation protocols' sections: (protocol, title, column labels, the paper's values).
-EVAL_SECTIONS = (
-    ("paper-transfer", "Transfer (paper-transfer)", NEEDLE_LABELS, reported.TRANSFER),
-    ("family-transfer", "Transfer to held-out needle families (family-transfer)",
-     FAMILY_LABELS, reported.TRANSFER),
-    ("paper-robustness", "Robustness to depth noise (paper-robustness)", NOISE_LABELS,
-     reported.ROBUSTNESS),
-)
+#: The evaluation protocols' sections, each protocol's with a ``board`` title: (protocol,
+#: title, column labels, the paper's values).
+EVAL_SECTIONS = tuple((p.id, p.board, list(p.labels) or [task_label(t) for t in p.eval_tasks],
+                       reported.BY_PROTOCOL.get(p.id, {}))
+                      for p in PROTOCOLS.values() if not p.trains and p.board)
 CURVES = (f"Bold: the IQM across seeds smoothed by an EMA (factor {EMA}); faint: unsmoothed; "
           "band: min-max of the smoothed seeds; dashed: the authors' own DreamerfD curve on the "
           "standard needle (one seed, unsmoothed; reported, not reproduced here; "

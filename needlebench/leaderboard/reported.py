@@ -16,6 +16,9 @@ TRAIN = (("DreamerfD", "0.80 (reported, standard needle)", 0.80),
          ("DreamerV2", "≈ 0 at 140k steps (reported)", 0.0))  # (agent, final success, sort key)
 TRANSFER = dict(zip(TRANSFER_TASKS, (0.80, 0.84, 0.68, 0.77, 0.72)))
 ROBUSTNESS = dict(zip(ROBUSTNESS_TASKS, (0.80, 0.78)))
+#: The paper's values beside each evaluation protocol's board section (none: no paper values).
+BY_PROTOCOL = {"paper-transfer": TRANSFER, "family-transfer": TRANSFER,
+               "paper-robustness": ROBUSTNESS}
 
 #: The authors' own DreamerfD learning curve on the standard needle (success rate of the
 #: evaluation episodes at each mark, one seed, about 20 episodes per mark), rounded to 3 places.

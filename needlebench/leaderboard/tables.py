@@ -7,7 +7,7 @@ import json
 import re
 from dataclasses import dataclass
 
-from ..protocols.specs import FAMILY_TASKS, PROTOCOLS, TRANSFER_TASKS
+from ..protocols.specs import PROTOCOLS, TRANSFER_TASKS
 from ..protocols.supervision import LABELS
 from . import reported
 from .cells import (
@@ -35,9 +35,6 @@ def task_label(task: str) -> str:
     return task.removeprefix("NeedlePick-").rsplit("-", 1)[0]
 
 
-NEEDLE_LABELS = [task_label(t) for t in TRANSFER_TASKS]
-FAMILY_LABELS = [task_label(t) for t in FAMILY_TASKS]
-NOISE_LABELS = ["noise 0", "noise 0.1", "noise 0.5"]
 NAME_HEADERS = ["supervision", "agent", "preset"]
 CURVE_PROTOCOLS = ("paper-early", "quick-train")  # rows of the authors' curve up to their end
 REPLAY_HEADER = "replay"  # cells.replay_cell: episodes replayed from the checkpoints

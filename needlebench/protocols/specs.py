@@ -1,33 +1,62 @@
-"""Protocols are data: one frozen dataclass instance per protocol id."""
+"""Protocols are data: one keyword-only frozen dataclass instance per protocol id.
+
+A protocol's description is generated from its fields (and its ``note``: what they cannot
+say); an evaluation protocol with a ``board`` title has its own leaderboard section.
+"""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
 from ..seeds import eval_seeds
-from ..tasks.registry import HELDOUT_TASKS, version_of, versioned
+from ..tasks.registry import HELDOUT_TASKS, NEEDLES, NOISE_LEVELS, task_id, version_of, versioned
 
-TRANSFER_TASKS = tuple(f"NeedlePick-{n}-v0" for n in
-                       ("Standard", "Small", "Large", "Irregular1", "Irregular2"))
+TRANSFER_TASKS = tuple(task_id(name) for name in NEEDLES)  # the paper's five needles
 FAMILY_TASKS = TRANSFER_TASKS + tuple(HELDOUT_TASKS)  # the paper's needles, then held-out ones
-ROBUSTNESS_TASKS = ("NeedlePick-Standard-v0", "NeedlePick-Standard-Noise10-v0",
-                    "NeedlePick-Standard-Noise50-v0")
+ROBUSTNESS_TASKS = (task_id("Standard"), *(task_id("Standard", noise) for noise in NOISE_LEVELS))
 
 
-@dataclass(frozen=True)
+def _k(steps: int) -> str:
+    """``140000`` as ``140k``; below a thousand as it is."""
+    return f"{steps // 1000}k" if steps >= 1000 and steps % 1000 == 0 else str(steps)
+
+
+@dataclass(frozen=True, kw_only=True)
 class Protocol:
+    """``train_steps`` 0: an evaluation of a trained checkpoint on ``eval_tasks`` (as -v0 ids;
+    :meth:`tasks_for`); else training, evaluated every ``eval_every`` env steps, with
+    ``demo_steps`` demonstration steps for agents that use demos and the agents' ``preset`` by
+    default. ``note``: what the description says besides the numbers; ``board``: the title of
+    its leaderboard section (evaluation protocols), ``labels`` its columns (default: the
+    tasks')."""
+
     id: str
-    description: str
-    train_steps: int  # 0: evaluation of a trained checkpoint only
-    eval_every: int  # evaluate after every this many env steps (training protocols)
     eval_episodes: int
-    demo_steps: int = 0  # demonstration steps prefilled for agents that use demos
-    eval_tasks: tuple[str, ...] = ()  # evaluation-only protocols: these tasks (as -v0 ids; tasks_for)
-    preset: str | None = None  # the agent preset run by default, by agents that have one
+    train_steps: int = 0
+    eval_every: int = 0
+    demo_steps: int = 0
+    eval_tasks: tuple[str, ...] = ()
+    preset: str | None = None
+    note: str = ""
+    board: str | None = None
+    labels: tuple[str, ...] = ()
 
     @property
     def trains(self) -> bool:
         return self.train_steps > 0
+
+    @property
+    def description(self) -> str:
+        """What it runs, from its fields (``needlebench list``, the docs)."""
+        if self.trains:
+            what = (f"{_k(self.train_steps)} steps, {self.eval_episodes} evaluation episodes every "
+                    f"{_k(self.eval_every)}, {_k(self.demo_steps)} demo steps")
+            what += f", the agents' `{self.preset}` preset" if self.preset else ""
+            return f"{self.note}: {what}" if self.note else what
+        tasks = "the standard needle" if len(self.eval_tasks) == 1 else f"{len(self.eval_tasks)} tasks"
+        each = " each" if len(self.eval_tasks) > 1 else ""
+        what = f"a trained checkpoint on {tasks}, {self.eval_episodes} episodes{each}"
+        return f"{what}: {self.note}" if self.note else what
 
     def eval_steps(self) -> list[int]:
         """The env steps at which a training protocol evaluates."""
@@ -55,26 +84,25 @@ class Protocol:
 
 
 PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
-    Protocol("paper-train", "the paper: 140k steps, 20 evaluation episodes every 2k, 8k demo "
-             "steps", 140_000, 2_000, 20, 8_000),
-    Protocol("paper-early", "the first 6k steps of paper-train: 20 evaluation episodes at 2k, "
-             "4k and 6k, 8k demo steps (the authors' curve reads 0.095, 0.20, 0.10 there)",
-             6_000, 2_000, 20, 8_000),
-    Protocol("paper-transfer", "a trained checkpoint on five needles, 100 episodes each",
-             0, 0, 100, eval_tasks=TRANSFER_TASKS),
-    Protocol("family-transfer", "a trained checkpoint on the five paper needles and every "
-             "held-out needle family (tasks.heldout), 100 episodes each", 0, 0, 100,
-             eval_tasks=FAMILY_TASKS),
-    Protocol("paper-robustness", "a trained checkpoint at depth noise 0, 0.1, 0.5, 100 "
-             "episodes each", 0, 0, 100, eval_tasks=ROBUSTNESS_TASKS),
-    Protocol("quick-train", "CPU-sized: 20k steps, 10 evaluation episodes every 2k, 8k demo "
-             "steps", 20_000, 2_000, 10, 8_000),
-    Protocol("smoke-eval", "a trained checkpoint (or a callable) on the standard needle, 3 "
-             "episodes: an evaluation end to end in seconds", 0, 0, 3,
-             eval_tasks=("NeedlePick-Standard-v0",)),
-    Protocol("smoke", "the pipeline end to end in about a minute on a CPU: 400 steps, 3 episodes "
-             "every 200, 300 demo steps, the agents' `smoke` preset", 400, 200, 3, 300,
-             preset="smoke"),
+    Protocol(id="paper-train", note="the paper", train_steps=140_000, eval_every=2_000,
+             eval_episodes=20, demo_steps=8_000),
+    Protocol(id="paper-early", note="the first 6k steps of paper-train (the authors' curve there: "
+             "leaderboard.reported)", train_steps=6_000, eval_every=2_000, eval_episodes=20,
+             demo_steps=8_000),
+    Protocol(id="paper-transfer", note="the paper's five needles", eval_episodes=100,
+             eval_tasks=TRANSFER_TASKS, board="Transfer (paper-transfer)"),
+    Protocol(id="family-transfer", note="the five paper needles and every held-out needle "
+             "family (tasks.heldout)", eval_episodes=100, eval_tasks=FAMILY_TASKS,
+             board="Transfer to held-out needle families (family-transfer)"),
+    Protocol(id="paper-robustness", note="depth noise 0, 0.1, 0.5", eval_episodes=100,
+             eval_tasks=ROBUSTNESS_TASKS, board="Robustness to depth noise (paper-robustness)",
+             labels=("noise 0", "noise 0.1", "noise 0.5")),
+    Protocol(id="quick-train", note="CPU-sized", train_steps=20_000, eval_every=2_000,
+             eval_episodes=10, demo_steps=8_000),
+    Protocol(id="smoke-eval", note="an evaluation end to end in seconds (or of a callable)",
+             eval_episodes=3, eval_tasks=(task_id("Standard"),)),
+    Protocol(id="smoke", note="the pipeline end to end in about a minute on a CPU",
+             train_steps=400, eval_every=200, eval_episodes=3, demo_steps=300, preset="smoke"),
 )}
 
 

@@ -50,12 +50,17 @@ def versioned(task_id: str, version: int) -> str:
     return _VERSION.sub(f"-v{version}", task_id)
 
 
+def task_id(needle: str, noise: str | None = None) -> str:
+    """The ``-v0`` id of a needle of :data:`NEEDLES` (``noise``: a key of :data:`NOISE_LEVELS`)."""
+    return f"NeedlePick-{needle}{f'-{noise}' if noise else ''}-v0"
+
+
 def _table() -> dict[str, dict]:
     base = {"NeedlePick-v0": {"needle": "standard"}}
     for name, needle in NEEDLES.items():
-        base[f"NeedlePick-{name}-v0"] = {"needle": needle}
+        base[task_id(name)] = {"needle": needle}
         for suffix, eta in NOISE_LEVELS.items():
-            base[f"NeedlePick-{name}-{suffix}-v0"] = {"needle": needle, "depth_noise": eta}
+            base[task_id(name, suffix)] = {"needle": needle, "depth_noise": eta}
     base["NeedlePick-Random-v0"] = {"needle": "random"}
     base.update({task: {"needle": needle} for task, needle in HELDOUT_TASKS.items()})
     tasks = dict(base)  # v0's kwargs carry no version: its ids are as they always were
