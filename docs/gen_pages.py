@@ -422,8 +422,6 @@ for path, content in board.items():
                                    "wb") as f:
             f.write(content)
 write("leaderboard/paper.md", board["paper.md"].decode())
-with mkdocs_gen_files.open("leaderboard/screenshot.png", "wb") as f:
-    f.write((BOARD / "screenshot.png").read_bytes())
 
 MARKERS = {
     "tasks-table": tasks_index,

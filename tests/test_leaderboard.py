@@ -334,7 +334,7 @@ def test_tables_mark_seeds_paper_and_reference(full):
                  "family-transfer.svg", "paper-robustness.svg"):
         assert (full / "figures" / name).is_file() and f"figures/{name}" in md
         assert f'src="figures/{name}"' in html
-    assert "screenshot.png" in md
+    assert "screenshot.png" not in md  # no committed picture to go stale
 
 
 def _cells(row: str) -> list[str]:

@@ -1,4 +1,4 @@
-"""Headless Chromium: a rendered page's DOM and screenshots (for tests and the README)."""
+"""Headless Chromium: a rendered page's DOM and screenshots (for tests)."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def dump_dom(html_path: str | os.PathLike) -> str:
 
 def screenshot(html_path: str | os.PathLike, png_path: str | os.PathLike,
                size: tuple[int, int] = (1200, 1600)) -> Path:
-    """Render a page with headless Chromium to a PNG (e.g. ``leaderboard/screenshot.png``)."""
+    """Render a page with headless Chromium to a PNG."""
     png_path = Path(png_path).resolve()
     _chromium(html_path, f"--screenshot={png_path}", f"--window-size={size[0]},{size[1]}",
               "--hide-scrollbars")

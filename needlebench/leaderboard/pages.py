@@ -122,8 +122,7 @@ def render(records: list[Record]) -> dict[str, bytes]:
     n = len(records)
     intro = f"{n} submission{'s' * (n != 1)}. Submit with `needlebench leaderboard submit FILE`."
     intro_html = html.escape(intro).replace("`", "<code>", 1).replace("`", "</code>", 1)
-    md = ["# NeedleBench leaderboard", "", "![leaderboard screenshot](screenshot.png)", "",
-          intro, "", LEGEND, ""]
+    md = ["# NeedleBench leaderboard", "", intro, "", LEGEND, ""]
     body = [f"<h1>NeedleBench leaderboard</h1>\n<p>{intro_html}</p>",
             f'<p class="note">{html.escape(LEGEND)}</p>']
     for table, figs, note in sections:
