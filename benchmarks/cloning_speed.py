@@ -1,7 +1,7 @@
 """The cloners' costs: one update, one acting step, and labelled collection (env step +
 demonstrator label, split into reset, step and label), with one torch thread.
 
-    python benchmarks/cloning_speed.py --set depth=32
+    python benchmarks/cloning_speed.py --set depth=32 [--json PATH]
 """
 
 from __future__ import annotations
@@ -10,12 +10,13 @@ import argparse
 import time
 
 import torch
+from report import Record
 
 from needlebench.agents.cloning.data import Labelled, labelled_episode
 from needlebench.agents.overrides import parse_set
 from needlebench.agents.registry import make_agent
 from needlebench.agents.scripted import ScriptedAgent
-from needlebench.protocols.runner import env_factory
+from needlebench.protocols.episodes import env_factory
 from needlebench.seeds import PROBE_SEED
 from needlebench.tasks.registry import DEFAULT_TASK
 
@@ -47,7 +48,9 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--updates", type=int, default=50)
+    p.add_argument("--json", default=None, help="also write the numbers here")
     args = p.parse_args()
+    record = Record()
     torch.set_num_threads(1)
     agent = make_agent(args.agent, preset=args.preset, overrides=parse_set(args.set))
     times: dict = {}
@@ -82,6 +85,13 @@ def main() -> None:
           f"{agent.cfg.batch} {1e3 * update:.1f} ms, policy step {1e3 * act:.2f} ms")
     print(f"a quick-train run's updates ({agent.cfg.bc_updates} + 10 x {agent.cfg.round_updates}): "
           f"{(agent.cfg.bc_updates + 10 * agent.cfg.round_updates) * update / 60:.1f} min")
+    record.save(args.json, {
+        "agent": args.agent, "preset": args.preset, "overrides": dict(parse_set(args.set)),
+        "batch": agent.cfg.batch, "update_ms": 1e3 * update, "act_ms": 1e3 * act,
+        "collection_ms": 1e3 * total / n, "collection_steps": n, "episodes": args.episodes,
+        "reset_ms": 1e3 * times["reset"] / times["n_reset"],
+        "env_step_ms": 1e3 * times["step"] / times["n_step"],
+        "label_ms": 1e3 * times["act"] / times["n_act"]})
     env.inner.close()
 
 

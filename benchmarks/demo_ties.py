@@ -18,7 +18,7 @@ own episodes, so before and after come from one command::
 and longest successful episode, on reset seeds 0, 1, ... (``--tasks heldout`` adds every
 held-out needle)::
 
-    python benchmarks/demo_ties.py --success [--episodes 100] [--tasks heldout]
+    python benchmarks/demo_ties.py --success [--episodes 100] [--tasks heldout] [--json PATH]
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from report import Record
 
 import needlebench  # noqa: F401
 from needlebench.agents import scripted
@@ -67,15 +68,16 @@ def measure(plan, task: str, episodes: int, rng: np.random.Generator) -> dict[st
             **{f"agree_{s}": agree[s] / steps for s in SIGMAS_MM}}
 
 
-def success(task: str, episodes: int) -> str:
-    """The demonstrator's success, median and longest successful episode on ``task``."""
+def success(task: str, episodes: int) -> dict:
+    """The demonstrator's successes, median and longest successful episode on ``task``."""
     env = gym.make(task)
     agent = ScriptedAgent(env)
     runs = [rollout(env, agent.act, seed)[0] for seed in range(episodes)]
     env.close()
     lengths = [r["length"] for r in runs if r["success"]]
-    return (f"{task:32s} {len(lengths) / episodes:8.2f} {np.median(lengths):13.0f} "
-            f"{max(lengths, default=0):10d}")
+    return {"task": task, "episodes": episodes, "successes": len(lengths),
+            "median_steps": float(np.median(lengths)) if lengths else None,
+            "max_steps": max(lengths, default=0)}
 
 
 def planner_at(rev: str):
@@ -97,12 +99,18 @@ def main() -> None:
                         help="only the demonstrator's success and episode lengths")
     parser.add_argument("--tasks", nargs="+", default=[f"NeedlePick-{t}-v0" for t in TASKS],
                         help="with --success: task ids, or 'heldout' for every held-out needle")
+    parser.add_argument("--json", default=None, help="with --success: also write them here")
     args = parser.parse_args()
     if args.success:
+        record, rows = Record(), []
         print(f"{'task':32s} {'success':>8s} {'median steps':>13s} {'max steps':>10s}")
         for name in args.tasks:
             for task in HELDOUT_TASKS if name == "heldout" else [name]:
-                print(success(task, args.episodes), flush=True)
+                rows.append(success(task, args.episodes))
+                r = rows[-1]
+                print(f"{task:32s} {r['successes'] / r['episodes']:8.2f} "
+                      f"{r['median_steps'] or 0:13.0f} {r['max_steps']:10d}", flush=True)
+        record.save(args.json, {"rows": rows})
         return
     planners = {"current": scripted.plan}
     if args.baseline:

@@ -1,6 +1,7 @@
 """DreamerfD training speed: gradient updates per second and policy-step latency per preset.
 
     python benchmarks/dreamer_speed.py [--presets tiny small cpu paper] [--device cpu|cuda]
+                                       [--json PATH]
     python benchmarks/dreamer_speed.py --compare [--baseline REV] [--rounds 3]
 
 Batches come from a small synthetic replay of DSA-shaped episodes (speed does not depend on
@@ -138,17 +139,24 @@ def main() -> None:
                         help="time --baseline and this checkout alternately; print the ratio")
     parser.add_argument("--baseline", default="HEAD", help="any git revision (default HEAD)")
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--json", default=None, help="also write the numbers here (not --compare)")
     args = parser.parse_args()
     if args.compare:
         compare(args.presets, args.baseline, args.rounds, args.updates, args.device, args.threads)
         return
+    from report import Record
+
+    record, rows = Record(), []
     torch.set_num_threads(args.threads)
     print(f"device {args.device}, torch {torch.__version__}, threads {torch.get_num_threads()}")
     print(f"{'preset':8s} {'updates/s':>10s} {'act ms':>8s}")
     for name in args.presets:
         n = args.updates or (DEFAULT_UPDATES[name] if args.device == "cpu" else 100)
         ups, latency = measure(name, args.device, n)
+        rows.append({"preset": name, "updates": n, "updates_per_s": ups, "act_ms": latency})
         print(f"{name:8s} {ups:10.2f} {latency:8.2f}")
+    record.save(args.json, {"device": args.device, "torch": torch.__version__,
+                            "threads": torch.get_num_threads(), "rows": rows})
 
 
 if __name__ == "__main__":

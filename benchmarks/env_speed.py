@@ -2,7 +2,7 @@
 spotlight beside its paper-exact path (one process, one after the other: their ratio holds on
 a noisy machine).
 
-    python benchmarks/env_speed.py [--steps N] [--versions 0,1]
+    python benchmarks/env_speed.py [--steps N] [--versions 0,1] [--json PATH]
 
 With several task versions, each case runs in each version in turn and the last column is
 the newest version's steps/s over the oldest's.
@@ -19,6 +19,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from report import Record
 
 import needlebench  # noqa: F401
 
@@ -55,25 +56,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=5000, help="state-mode steps (others scaled)")
     parser.add_argument("--versions", default="1", help="task versions, comma-separated")
+    parser.add_argument("--json", default=None, help="also write the numbers here")
     args = parser.parse_args()
+    record = Record()
     versions = [int(v) for v in args.versions.split(",")]
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     head = "".join(f" {'steps/s v' + str(v):>12s} {'reset ms':>9s}" for v in versions)
     print(f"{'obs_mode':14s}{head}" + (f" {'ratio':>6s}" if len(versions) > 1 else ""))
-    results = {}
+    results, rows = {}, []
     for name, kwargs, frac in CASES:
         cells, speeds = "", []
         for v in versions:
-            sps, reset = measure(kwargs, max(20, int(args.steps * frac)),
-                                 f"NeedlePick-Standard-v{v}")
+            steps = max(20, int(args.steps * frac))
+            sps, reset = measure(kwargs, steps, f"NeedlePick-Standard-v{v}")
             speeds.append(sps)
             cells += f" {sps:12.0f} {reset:9.2f}"
+            rows.append({"case": name, "version": v, "steps": steps, "steps_per_s": sps,
+                         "reset_ms": reset})
         results[name] = speeds[-1]
         ratio = f" {speeds[-1] / speeds[0]:6.2f}" if len(versions) > 1 else ""
         print(f"{name:14s}{cells}{ratio}", flush=True)
     print(f"ratio state / rgbd 600x600: {results['state'] / results['rgbd 600x600']:.0f}x")
     print(f"ratio dsa / dsa exact: {results['dsa'] / results['dsa exact']:.1f}x")
+    record.save(args.json, {"steps": args.steps, "versions": versions, "rows": rows})
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ prints the cores that other processes used meanwhile (``/proc/stat`` less this p
 its workers): on a shared machine, a ratio is only as good as that figure is near 0.
 
     python benchmarks/eval_speed.py --episodes 20 --full bc     # bc: all of paper-transfer
-    python benchmarks/eval_speed.py --agents scripted --episodes 10 --workers 2
+    python benchmarks/eval_speed.py --agents scripted --episodes 10 --workers 2 [--json PATH]
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ import resource
 import tempfile
 import time
 from pathlib import Path
+
+from report import Record
 
 import needlebench  # noqa: F401  (registers the tasks)
 from needlebench.protocols.parallel import cores
@@ -62,7 +64,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=cores())
     parser.add_argument("--threads", type=int, default=1,
                         help="torch threads of the one-process run (default 1, as each worker)")
+    parser.add_argument("--json", default=None, help="also write the numbers here")
     args = parser.parse_args()
+    record = Record()
     full = PROTOCOLS[args.protocol]
     with tempfile.TemporaryDirectory(prefix="eval-speed-") as tmp:
         tmp = Path(tmp)
@@ -76,7 +80,7 @@ def main() -> None:
             cut = args.episodes if args.episodes and agent not in args.full else full.eval_episodes
             PROTOCOLS[full.id] = dataclasses.replace(full, eval_episodes=cut)
             n = cut * len(full.eval_tasks)
-            timed, files = {}, {}
+            timed, files, busy_others = {}, {}, {}
             for workers in (1, args.workers):
                 t0, (busy, own) = time.perf_counter(), _cpu()
                 files[workers] = evaluate_checkpoint(path.with_suffix("") / "checkpoint", full.id,
@@ -84,18 +88,23 @@ def main() -> None:
                                                      workers=workers)
                 timed[workers] = time.perf_counter() - t0
                 others = ((_cpu()[0] - busy) - (_cpu()[1] - own)) / timed[workers]
+                busy_others[workers] = round(others, 2)
                 print(f"  {workers} worker(s): {n} episodes in {timed[workers]:.1f} s "
                       f"({n / timed[workers]:.2f}/s); other processes used {others:.2f} cores",
                       flush=True)
             same = _untimed(files[1]) == _untimed(files[args.workers])
-            rows.append((agent, n, n / timed[1], n / timed[args.workers], same))
+            rows.append((agent, n, n / timed[1], n / timed[args.workers], same, busy_others))
         PROTOCOLS[full.id] = full
     print(f"\n{full.id}, 1 process against {args.workers} workers:")
     print(f"  {'agent':10s} {'episodes':>8s} {'1: eps/s':>9s} {f'{args.workers}: eps/s':>9s} "
           f"{'ratio':>6s}  files agree")
-    for agent, n, one, many, same in rows:
+    for agent, n, one, many, same, _ in rows:
         print(f"  {agent:10s} {n:8d} {one:9.2f} {many:9.2f} {many / one:6.2f}  "
               f"{'yes' if same else 'NO'}")
+    record.save(args.json, {"protocol": full.id, "workers": args.workers, "rows": [
+        {"agent": a, "episodes": n, "one_per_s": one, "workers_per_s": many, "files_agree": same,
+         "other_processes_cores": {str(k): v for k, v in others.items()}}
+        for a, n, one, many, same, others in rows]})
 
 
 if __name__ == "__main__":
