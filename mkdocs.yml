@@ -1,5 +1,7 @@
 site_name: needlebench
 site_description: A benchmark for learning visuomotor policies for robotic surgical needle picking
+# Where the site is served (canonical links, the sitemap): set NEEDLEBENCH_SITE_URL when deploying.
+site_url: !ENV [NEEDLEBENCH_SITE_URL, "http://127.0.0.1:8000/"]
 docs_dir: docs
 site_dir: site
 strict: true
@@ -7,6 +9,8 @@ exclude_docs: |
   gen_pages.py
   render_images.py
   griffe_rst.py
+  sitegen/
+  __pycache__/
 theme:
   name: material
   features:

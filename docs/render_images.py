@@ -1,11 +1,13 @@
-"""Render the site's images: every needle family's camera and DSA strips, and the DSA pipeline.
+"""Render the site's images: every needle family's camera and DSA strips and animation, and
+the DSA pipeline.
 
-    PYTHONPATH=. python docs/render_images.py            # all of them (about a minute)
+    PYTHONPATH=. python docs/render_images.py            # all of them (a few minutes)
     PYTHONPATH=. python docs/render_images.py --only dsa  # the pipeline pictures only
 
 Writes ``docs/images/tasks/<needle>-camera.png`` and ``<needle>-dsa.png`` (the scripted
 demonstrator's episode on the newest version's task, seed 0, four key frames:
-``needlebench.render.render_episode``), ``docs/images/dsa/*.png`` (one frame of the standard
+``needlebench.render.render_episode``), ``<needle>.gif`` (the same episode, every step, the
+camera at ``SIZE`` pixels; the task pages open with it), ``docs/images/dsa/*.png`` (one frame of the standard
 needle, step by step through ``needlebench.tasks.dsa``) and ``docs/images/fidelity.png`` (v0
 beside v1 at three resets: camera, DSA channels 0, 1 and 2). The images are committed;
 ``docs/gen_pages.py`` links them and the build fails (``mkdocs build --strict``) when a needle
@@ -48,6 +50,19 @@ def tasks() -> None:
         for mode, name in (("rgb", "camera"), ("dsa", "dsa")):
             print(render_episode(task, folder / f"{needle}-{name}.png", seed=0, size=SIZE,
                                  obs_mode=mode))
+
+
+def gifs(limit_kb: int = 300) -> None:
+    """Every needle family's animation: the scripted episode's camera frames as a GIF."""
+    from needlebench.render import render_episode
+
+    folder = IMAGES / "tasks"
+    folder.mkdir(parents=True, exist_ok=True)
+    for needle, task in family_tasks().items():
+        out = folder / f"{needle}.gif"
+        print(render_episode(task, out, seed=0, size=SIZE, obs_mode="rgb"))
+        if out.stat().st_size > limit_kb * 1024:
+            raise SystemExit(f"{out} is over {limit_kb} KB")
 
 
 def _save(array: np.ndarray, name: str) -> None:
@@ -121,7 +136,7 @@ def pipeline(task: str = "NeedlePick-Standard-v1", seed: int = 0, steps: int = 8
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", choices=["tasks", "dsa", "fidelity"], default=None)
+    parser.add_argument("--only", choices=["tasks", "gifs", "dsa", "fidelity"], default=None)
     args = parser.parse_args()
     if args.only in (None, "fidelity"):
         fidelity()
@@ -129,6 +144,8 @@ def main() -> None:
         pipeline()
     if args.only in (None, "tasks"):
         tasks()
+    if args.only in (None, "gifs"):
+        gifs()
 
 
 if __name__ == "__main__":

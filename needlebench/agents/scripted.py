@@ -14,11 +14,13 @@ frame, one axis at a time in a fixed order):
 4. the target: the point of the 2 mm lattice reachable from the tip nearest the grasp point
    that lies within :data:`MAX_OFFSET_MM` of the wire, with no wire under a blade, inside the
    workspace (else the next grasp point), with the yaw rounded to the 10° lattice;
-5. at a safe height, move along x until aligned, then y, then yaw (the authors' tie order);
-   then descend as far as the workspace allows and close the jaw. ``approach="high"`` (the
-   default) aligns at the height the episode starts at;
+5. move along x until aligned, then y, then yaw (rising first if below
+   :data:`SAFE_HEIGHT_MM`); then descend as far as the workspace allows and close the jaw.
+   ``approach="high"`` (the default) aligns at the height the episode starts at;
    ``approach="low"`` first descends to the safe height, where the DSA zoom box around the
-   needle shows the jaws as they align (at the start height they lie above it).
+   needle shows the jaws as they align (at the start height they lie above it). The authors'
+   oracle orders it otherwise: x and y at a pre-grasp height above the needle, then down, then
+   the yaw (``docs/fidelity.md`` measures ours).
 
 It emits the task's 9 discrete actions, so its episodes are valid demonstrations.
 """

@@ -104,9 +104,12 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
     Protocol(id="smoke", note="the pipeline end to end in about a minute on a CPU",
              train_steps=400, eval_every=200, eval_episodes=3, demo_steps=300, preset="smoke"),
 )}
+"""Every protocol by id (the table on the site's protocols page is generated from it)."""
 
 
 def get_protocol(protocol_id: str) -> Protocol:
+    """The protocol of that id (:data:`PROTOCOLS`); an unknown id raises :class:`ValueError`
+    naming the known ones."""
     if protocol_id not in PROTOCOLS:
         raise ValueError(f"unknown protocol {protocol_id!r}; choose one of {', '.join(PROTOCOLS)}")
     return PROTOCOLS[protocol_id]

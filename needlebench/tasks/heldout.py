@@ -11,12 +11,15 @@ includes the wire; wire: its diameter.
 ================  =========================================================  ===========  ====
 name              centreline                                                 footprint    wire
 ================  =========================================================  ===========  ====
-heldout-straight  straight, 14 long (no curvature at all)                    15.0 × 1.0   1.0
-heldout-compound  two tangent arcs bending the same way: 100° of radius 4,   14.3 × 14.0  1.0
-                  then 100° of radius 10 (curvature steps 2.5×, never zero)
-heldout-arc300    circular arc of 300° (5/6 of a circle), radius 6           13.0 × 12.2  1.0
-heldout-shallow   circular arc of 90°, radius 14 (19.8 chord, 4.1 sagitta)   20.8 × 5.1   1.0
-heldout-hook      short thick hook: a 3 shank, then a 180° arc of radius 3   7.6 × 7.6    1.6
+heldout-straight  straight, 14 mm long (no curvature at all)                 15.0 × 1.0   1.0
+heldout-compound  two tangent arcs bending the same way: 100° of radius      14.3 × 14.0  1.0
+                  4 mm, then 100° of radius 10 mm (curvature steps 2.5×,
+                  never zero)
+heldout-arc300    circular arc of 300° (5/6 of a circle), radius 6 mm        13.0 × 12.2  1.0
+heldout-shallow   circular arc of 90°, radius 14 mm (19.8 mm chord, 4.1 mm   20.8 × 5.1   1.0
+                  sagitta)
+heldout-hook      short thick hook: a 3 mm shank, then a 180° arc of radius  7.6 × 7.6    1.6
+                  3 mm
 ================  =========================================================  ===========  ====
 """
 

@@ -98,7 +98,7 @@ class NeedlePickEnv(gym.Env):
     ## Version History
 
     - v1: the gripper as the authors' camera sees it: jaws and wrist drawn at the dVRK tool's
-      size, the shaft out of the gripper's masks, a closer and steeper camera, depth near =
+      size, the shaft out of the gripper's masks, a closer and lower camera, depth near =
       bright at 4.25 levels per mm (``docs/fidelity.md``). Physics, actions, rewards and the
       ``state`` observation are v0's.
     - v0: initial release. Since: ``step`` refuses the internal idle action 9 and steps after
@@ -148,6 +148,8 @@ class NeedlePickEnv(gym.Env):
     # ------------------------------------------------------------ gym API
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """A new episode in a freshly built world (``options``: ``needle_pose``,
+        ``gripper_pose``; see *Starting State*); returns ``(obs, info)``."""
         poses = reset_poses(options)
         super().reset(seed=seed)
         rng = self.np_random
@@ -178,6 +180,8 @@ class NeedlePickEnv(gym.Env):
         return self._observe(), self._info(False)
 
     def step(self, action):
+        """One action of ``Discrete(9)``; returns ``(obs, reward, terminated, truncated,
+        info)`` (see *Rewards* and *Episode End*)."""
         idle, self._idle_next = self._idle_next, False
         if self._ended:
             raise ResetNeeded("NeedlePickEnv.step called after the episode ended (terminated or "
@@ -204,11 +208,13 @@ class NeedlePickEnv(gym.Env):
         self._idle_next = True
 
     def render(self):
+        """The camera's RGB frame with ``render_mode="rgb_array"``, else ``None``."""
         if self.render_mode == "rgb_array":
             return self.camera.render(segmentation=False).rgb
         return None
 
     def close(self) -> None:
+        """Disconnect the PyBullet world."""
         if getattr(self, "scene", None) is not None:
             self.scene.close()
             self.scene = None

@@ -9,11 +9,13 @@ and cached on disk, so nothing binary lives in git.
 Variants (all millimetres):
 
 ============  ======================================================================
-standard      circular arc of 219° (radius ≈ 7.5): ≈ 16 × 11 footprint, 1.0 mm wire
+standard      circular arc of 219° (radius ≈ 7.5 mm): ≈ 16 × 11 mm footprint, 1.0 mm wire
 small         standard × 0.75 (wire too)
 large         standard × 1.3 (wire too)
-irregular1    "J" hook: a straight 10 mm shank ending in a 180° arc of radius 5 (centreline)
-irregular2    "S" wave: one sine period, 15 long, 10 peak to peak (centreline)
+irregular1    "J" hook: a straight 10 mm shank ending in a 180° arc of radius 5 mm
+              (centreline), 1.0 mm wire
+irregular2    "S" wave: one sine period, 15 mm long, 10 mm peak to peak (centreline),
+              1.0 mm wire
 ============  ======================================================================
 
 The ``random`` sampler (:func:`sample_needle`) draws a family (arc, J, S) and its size from

@@ -72,6 +72,9 @@ def _table() -> dict[str, dict]:
 
 
 TASKS: dict[str, dict] = _table()
+"""Every registered task id and the ``gym.make`` kwargs it stands for (``needle``,
+``depth_noise``, ``version``): ``gym.make(id)`` builds ``NeedlePickEnv(**TASKS[id])`` (inside
+Gymnasium's own checking wrappers)."""
 
 
 def register_all() -> None:
