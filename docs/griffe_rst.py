@@ -14,7 +14,8 @@ ROLE = re.compile(r":(?:py:)?\w+:`(~?)([^`]+)`")
 def markdown(text: str) -> str:
     text = ROLE.sub(lambda m: f"`{m.group(2).split('.')[-1] if m.group(1) else m.group(2)}`",
                     text)
-    return re.sub(r"``(.+?)``", r"`\1`", text)
+    # A literal broken over lines is joined (Markdown code spans do not survive the break).
+    return re.sub(r"``(.+?)``", lambda m: f"`{' '.join(m.group(1).split())}`", text, flags=re.S)
 
 
 class RstRoles(griffe.Extension):
