@@ -195,33 +195,6 @@ def tasks_index() -> str:
 
 # ---- agents --------------------------------------------------------------------------------
 
-AGENT_TEXT = {
-    "random": "Uniform random actions: the floor of every table.",
-    "scripted": "The scripted demonstrator: it plans from the simulator's needle pose (the "
-                "privileged state), and produces the protocols' demonstrations.",
-    "dreamerfd": "DreamerfD, the paper's method: a DreamerV2 world model trained from the "
-                 "reward and the protocol's demonstrations, with a behaviour-cloning loss, DSA "
-                 "images and the Virtual Clutch.",
-    "dreamerv2": "The authors' DreamerV2 baseline: DreamerfD without the behaviour-cloning "
-                 "loss, on the mixed image and scalars; their demonstrations stay in the "
-                 "replay, with their batch's updates, and the clutch.",
-    "dreamerv2-no-demos": "DreamerV2 from the reward alone: no demonstrations, mixed image.",
-    "dreamerfd-no-bc": "The paper's ablation: DreamerfD without the behaviour-cloning loss.",
-    "dreamerfd-no-actor-grad": "The paper's ablation: DreamerfD without the actor's "
-                               "REINFORCE gradient.",
-    "dreamerfd-no-dsa": "The paper's ablation: DreamerfD on the mixed image instead of DSA.",
-    "dreamerfd-no-clutch": "The paper's ablation: DreamerfD without the Virtual Clutch.",
-    "ppo": "Stable-Baselines3 PPO on the DSA image, from the reward.",
-    "ppo-state": "Stable-Baselines3 PPO on the privileged state, from the reward.",
-    "bc": "Behaviour cloning: a CNN on the DSA image cloned from the protocol's "
-          "demonstrations (cross-entropy on the demonstrator's action, random shifts), "
-          "sampling at a temperature. `--set obs=state` clones on the state instead "
-          "(privileged: perfect perception).",
-    "dagger": "`bc`, then DAgger: the training steps go to rounds of its own β-mixed rollouts, "
-              "every visited state labelled by the demonstrator (the online expert).",
-}
-
-
 def field_comments(cls: type) -> dict[str, str]:
     """A dataclass's fields' trailing ``# comments`` in its source."""
     out: dict[str, str] = {}
@@ -240,10 +213,10 @@ def field_comments(cls: type) -> dict[str, str]:
 
 
 def default_text(spec) -> str:
-    if spec.default is None:
+    if not spec.presets:
         return "—"
-    if spec.default is registry._dreamer_default:
-        return "`paper` with CUDA, `cpu` without"
+    if callable(spec.default_preset):  # its docstring says how it picks
+        return inspect.getdoc(spec.default_preset)
     return f"`{spec.default()}`"
 
 
@@ -290,17 +263,16 @@ def agent_rows(name: str) -> list[tuple[Table, list[str]]]:
 
 
 def agent_page(name: str, spec) -> str:
-    lines = [f"# `{name}`", "", AGENT_TEXT.get(name, ""), "",
+    lines = [f"# `{name}`", "", spec.description, "",
              md_table(["family", "supervision (default config)", "presets", "default preset"],
                       [[spec.family, f"`{spec.supervision({})}`",
                         ", ".join(f"`{p}`" for p in spec.presets) or "—", default_text(spec)]]),
              "", "Supervision is what the agent learns from ("
              + ", ".join(f"`{k}`: {v}" for k, v in SUPERVISION.items()) + ").",
              ""]
-    variant = registry.DREAMER_VARIANTS.get(name)
-    if variant:
-        lines += ["Its overlay on every DreamerfD preset: "
-                  + ", ".join(f"`{k}={v!r}`" for k, v in variant.items()) + ".", ""]
+    if spec.variant:
+        lines += ["Its overlay on every preset: "
+                  + ", ".join(f"`{k}={v!r}`" for k, v in spec.variant.items()) + ".", ""]
     lines += ["## Run it", "", "```bash",
               f"needlebench run --agent {name} --protocol smoke",
               f"needlebench run --agent {name} --protocol quick-train --seed 0"

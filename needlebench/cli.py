@@ -21,12 +21,13 @@ def _fail(message: str) -> int:
 
 def _list(args: argparse.Namespace) -> int:
     from .agents import AGENTS, resolve
-    from .agents.registry import check_agent, plugins
+    from .agents.registry import plugins
     from .protocols.specs import PROTOCOLS
     from .tasks.registry import TASKS
 
     if args.agent is not None:  # one agent's settable hyperparameters on its (default) preset
-        run, spec = resolve(args.agent, args.preset), check_agent(args.agent)
+        run = resolve(args.agent, args.preset)
+        spec = run.spec
         fields = spec.fields(run.preset)
         print(f"{run.agent} ({spec.source}), preset {run.preset}: "
               + ("no hyperparameters" if not fields else f"{len(fields)} settable with --set"))

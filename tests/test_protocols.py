@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from needlebench.agents import AGENTS, AgentSpec
+from needlebench.agents import AGENTS, register_agent
 from needlebench.agents.random import RandomAgent
 from needlebench.protocols import results
 from needlebench.protocols.runner import evaluate_checkpoint, train
@@ -49,7 +49,8 @@ class Recorder(RandomAgent):
 
 @pytest.fixture
 def recorder():
-    AGENTS["recorder"] = AgentSpec(lambda run: Recorder(run.seed))
+    register_agent(name="recorder", build=lambda run: Recorder(run.seed),
+                   entry=f"{__name__}:Recorder", description="Logs what the runner asks of it.")
     Recorder.calls, Recorder.interrupt_at = [], None
     yield Recorder
     AGENTS.pop("recorder", None)

@@ -18,6 +18,8 @@ import numpy as np
 from ..atomic import atomic_path
 from ..untrusted import MAX_JSON_BYTES, load_torch, loads
 from .base import Agent, Callback, EnvFactory, check_checkpoint
+from .run_config import RunConfig
+from .spec import register_agent
 
 CHECKPOINT = "ppo.pt"  # the policy, optimiser, counters and random state, as data
 LEGACY = "ppo.zip"  # SB3's own save, written before: read as data by legacy_state
@@ -64,9 +66,6 @@ PRESETS: dict[str, PPOConfig] = {
     "default": PPOConfig(),
     "tiny": PPOConfig(n_envs=2, n_steps=32, batch_size=32, n_epochs=1),
 }
-
-#: Variants by agent name: overlays on a preset.
-VARIANTS: dict[str, dict] = {"ppo": {}, "ppo-state": {"policy": "MlpPolicy"}}
 
 
 class PPOAgent(Agent):
@@ -208,6 +207,18 @@ class PPOAgent(Agent):
                 np.random.set_state({**numpy_rng, "state": {**numpy_rng["state"], "key": key}})
         except Exception as exc:  # a file of other shapes or keys: one clear line
             raise ValueError(f"cannot load {str(path)!r}: {type(exc).__name__}: {exc}") from None
+
+
+def _build(run: RunConfig) -> PPOAgent:
+    return PPOAgent(run.config, name=run.agent, seed=run.seed, preset=run.preset, device=run.device)
+
+
+register_agent(name="ppo", build=_build, entry=f"{__name__}:PPOAgent", presets=PRESETS,
+               default_preset="default", supervision=supervision,
+               description="Stable-Baselines3 PPO on the DSA image, from the reward.")
+register_agent(name="ppo-state", build=_build, entry=f"{__name__}:PPOAgent", presets=PRESETS,
+               variant={"policy": "MlpPolicy"}, default_preset="default", supervision=supervision,
+               description="Stable-Baselines3 PPO on the privileged state, from the reward.")
 
 
 def legacy_state(directory: Path) -> dict:

@@ -7,6 +7,7 @@ import numpy as np
 from ..seeds import acting_stream, episode_key
 from ..tasks.actions import N_ACTIONS
 from .base import Agent
+from .spec import register_agent
 
 
 class RandomAgent(Agent):
@@ -30,3 +31,8 @@ class RandomAgent(Agent):
         self.t += 1
         stream = acting_stream(self.seed, self.key, self.t)
         return int(np.random.default_rng(stream).integers(N_ACTIONS))
+
+
+register_agent(name="random", build=lambda run: RandomAgent(seed=run.seed),
+               entry=f"{__name__}:RandomAgent", supervision=RandomAgent.supervision,
+               description="Uniform random actions: the floor of every table.")

@@ -1,17 +1,21 @@
 """Every agent name, and a run's identity resolved once.
 
-:func:`resolve` turns what a user names (agent, preset, ``--set`` overrides, protocol, task,
-seed, device, threads) into a frozen :class:`RunConfig` at the edges (``run``, ``eval``, the
-sweep grid, :func:`from_checkpoint`); :func:`build` makes the agent from it, and the runner
-names, hashes and records the run from it. An agent's config is a frozen dataclass; presets and
-variants are overlays on it, so ``--set`` is typed and compared against the variant's own
-values. The default preset is one rule (:func:`resolve`). Nothing heavy (torch, SB3) is
-imported until an agent is built.
+Each built-in agent declares itself beside its class (:func:`~.spec.register_agent`); this
+module imports the declaring modules (:data:`DECLARING`, in the order ``needlebench list`` and
+the docs show them) and looks a name up: a built-in one, ``package.module:ClassName`` or an
+installed entry point (:func:`lookup`). :func:`resolve` turns what a user names (agent, preset,
+``--set`` overrides, protocol, task, seed, device, threads) into a frozen :class:`RunConfig`
+that carries the spec it was resolved from, so a run looks its agent up once; :func:`build`
+makes the agent from it, and the runner names, hashes and records the run from it. An agent's
+config is a frozen dataclass; presets and variants are overlays on it, so ``--set`` is typed
+and compared against the variant's own values. Nothing heavy (torch, SB3) is imported until an
+agent is built.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import os
 from typing import Any, Mapping
 
@@ -19,94 +23,15 @@ from ..version import __version__
 from . import outside
 from .base import Agent, same_config
 from .overrides import typed_overrides
-from .random import RandomAgent
 from .run_config import RunConfig, read_run_record
-from .scripted import ScriptedAgent
-from .spec import AgentSpec
+from .spec import AGENTS, AgentSpec
 
-# ---- the agents ---------------------------------------------------------------------------
-
-def _plain(cls) -> AgentSpec:
-    return AgentSpec(lambda run: cls(seed=run.seed), supervision=lambda config: cls.supervision,
-                     name=cls.name, entry=f"{cls.__module__}:{cls.__qualname__}")
-
-
-def _dreamer_default() -> str:
-    import torch
-
-    return "paper" if torch.cuda.is_available() else "cpu"
-
-
-# DreamerfD and its variants: overlays on the preset, per name.
-DREAMER_VARIANTS: dict[str, dict] = {
-    "dreamerfd": {},
-    # The authors' DreamerV2 baseline (their Dreamer.yaml): BC weight 0 and the scalar inputs;
-    # their demonstrations stay in the replay, with their batch's updates, and the clutch.
-    "dreamerv2": {"bc": 0.0, "obs": "mixed"},
-    # DreamerV2 with no demonstrations at all (the reward alone), image and scalars.
-    "dreamerv2-no-demos": {"demos": False, "bc": 0.0, "obs": "mixed", "h_clutch": 0},
-    "dreamerfd-no-bc": {"bc": 0.0},
-    "dreamerfd-no-actor-grad": {"reinforce": 0.0},
-    "dreamerfd-no-dsa": {"obs": "mixed"},
-    "dreamerfd-no-clutch": {"h_clutch": 0},
-}
-
-
-def _dreamer(name: str) -> AgentSpec:
-    from .dreamer.config import PRESETS, supervision
-
-    def configs(preset: str):
-        return PRESETS[preset].replace(**DREAMER_VARIANTS[name])
-
-    def build(run: RunConfig) -> Agent:
-        from .dreamer.agent import Dreamer
-
-        return Dreamer(run.config, name=name, seed=run.seed, device=run.device)
-
-    return AgentSpec(build, configs, tuple(PRESETS), _dreamer_default, "DreamerV2 family",
-                     lambda config: supervision({**DREAMER_VARIANTS[name], **config}), name,
-                     entry="needlebench.agents.dreamer.agent:Dreamer")
-
-
-def _ppo(name: str) -> AgentSpec:
-    from .ppo import PRESETS, VARIANTS, supervision
-
-    def build(run: RunConfig) -> Agent:
-        from .ppo import PPOAgent
-
-        return PPOAgent(run.config, name=name, seed=run.seed, preset=run.preset,
-                        device=run.device)
-
-    return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
-                     lambda: "default", supervision=lambda config: supervision(
-                         {**VARIANTS[name], **config}), name=name,
-                     entry="needlebench.agents.ppo:PPOAgent")
-
-
-def _cloner(name: str) -> AgentSpec:
-    from .cloning.config import PRESETS, VARIANTS, supervision
-
-    def build(run: RunConfig) -> Agent:
-        from .cloning.agent import Cloner
-
-        return Cloner(run.config, name=name, seed=run.seed, device=run.device)
-
-    return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
-                     lambda: "cpu", "cloning",
-                     lambda config: supervision({**VARIANTS[name], **config}), name,
-                     entry="needlebench.agents.cloning.agent:Cloner")
-
-
-#: Every built-in agent, by name (outside ones: :func:`lookup`).
-AGENTS: dict[str, AgentSpec] = {
-    "random": _plain(RandomAgent),
-    "scripted": _plain(ScriptedAgent),
-    **{name: _dreamer(name) for name in DREAMER_VARIANTS},
-    "ppo": _ppo("ppo"),
-    "ppo-state": _ppo("ppo-state"),
-    "bc": _cloner("bc"),
-    "dagger": _cloner("dagger"),
-}
+#: The modules that declare the built-in agents, imported in this order.
+DECLARING = ("needlebench.agents.random", "needlebench.agents.scripted",
+             "needlebench.agents.dreamer.spec", "needlebench.agents.ppo",
+             "needlebench.agents.cloning.spec")
+for _module in DECLARING:
+    importlib.import_module(_module)
 
 
 def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None = None) -> AgentSpec:
@@ -132,10 +57,9 @@ def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None =
             agent.name = name  # base Agent.save and check_checkpoint write and read it
         return agent
 
-    return AgentSpec(build, presets.__getitem__ if presets else None, tuple(presets),
-                     lambda: "default", "outside",
-                     lambda config: cls.supervision, name,
-                     {"entry": entry, "lookup": given, "dist": dist}, cls)
+    return AgentSpec(name=name, build=build, preset_configs=presets, default_preset="default",
+                     family="outside", rule=lambda config: cls.supervision,
+                     origin={"entry": entry, "lookup": given, "dist": dist}, cls=cls)
 
 
 def lookup(name: str) -> AgentSpec:
@@ -144,8 +68,7 @@ def lookup(name: str) -> AgentSpec:
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f"bad agent name {name!r}")
     if name in AGENTS:
-        spec = AGENTS[name]
-        return spec if spec.name == name else dataclasses.replace(spec, name=name)
+        return AGENTS[name]
     if outside.is_entry(name):
         return _outside(outside.import_class(name), name)
     point = outside.find_entry_point(name)
@@ -192,30 +115,41 @@ def builtin_supervision(name: str, config: Mapping[str, Any]) -> str | None:
 
 # ---- resolving a run ----------------------------------------------------------------------
 
-def check_agent(name: str, preset: str | None = None) -> AgentSpec:
-    """The spec of agent ``name`` (:func:`lookup`); a preset it does not have is refused."""
-    spec = lookup(name)
+def _check_preset(spec: AgentSpec, label: str, preset: str | None) -> AgentSpec:
     if preset is not None and preset not in spec.presets:
         if not spec.presets:
-            raise ValueError(f"agent {name!r} has no presets, got preset {preset!r}")
-        raise ValueError(f"unknown preset {preset!r} for agent {name!r}; choose one of "
+            raise ValueError(f"agent {label!r} has no presets, got preset {preset!r}")
+        raise ValueError(f"unknown preset {preset!r} for agent {label!r}; choose one of "
                          f"{', '.join(spec.presets)}")
     return spec
 
 
+def check_agent(name: str, preset: str | None = None) -> AgentSpec:
+    """The spec of agent ``name`` (:func:`lookup`); a preset it does not have is refused."""
+    return _check_preset(lookup(name), name, preset)
+
+
 def resolve(agent: str, preset: str | None = None, overrides: Mapping[str, Any] | None = None,
             *, protocol_preset: str | None = None, **run: Any) -> RunConfig:
-    """The :class:`RunConfig` of ``agent``: ``preset``, else the protocol's preset
-    (``protocol_preset``) where the agent has it, else the agent's default; ``overrides``
-    (values as given or as command-line text) typed against that preset's variant. ``run``:
-    seed, task, protocol, device, threads. Unknown names, presets and keys are refused."""
-    spec = check_agent(agent, preset)
+    """The :class:`RunConfig` of ``agent`` (looked up once; the run carries its spec):
+    ``preset``, else the protocol's preset (``protocol_preset``) where the agent has it, else
+    the agent's default; ``overrides`` (values as given or as command-line text) typed against
+    that preset's variant. ``run``: seed, task, protocol, device, threads. Unknown names,
+    presets and keys are refused."""
+    return _resolved(check_agent(agent, preset), agent, preset, overrides, protocol_preset, run)
+
+
+def _resolved(spec: AgentSpec, label: str, preset: str | None,
+              overrides: Mapping[str, Any] | None, protocol_preset: str | None,
+              run: Mapping[str, Any]) -> RunConfig:
+    """:func:`resolve` on a spec looked up already (``label``: the name it was given)."""
+    _check_preset(spec, label, preset)
     entry = None if spec.origin is None else spec.origin["lookup"]
-    if spec.configs is None:
+    if not spec.presets:
         if overrides:
-            raise ValueError(f"agent {agent!r} has no hyperparameters to set, got "
+            raise ValueError(f"agent {label!r} has no hyperparameters to set, got "
                              f"{', '.join(overrides)}")
-        return RunConfig(spec.name, entry=entry, **run)  # preset "default": no presets
+        return RunConfig(spec.name, entry=entry, spec=spec, **run)  # preset "default"
     if preset is None:
         preset = protocol_preset if protocol_preset in spec.presets else spec.default()
     config = spec.configs(preset)
@@ -224,12 +158,13 @@ def resolve(agent: str, preset: str | None = None, overrides: Mapping[str, Any] 
         config = dataclasses.replace(config, **changes)
     except (TypeError, ValueError) as exc:  # the config's own checks of the new values
         raise ValueError(f"{spec.name}: {exc}") from None
-    return RunConfig(spec.name, config, preset, changes, entry=entry, **run)
+    return RunConfig(spec.name, config, preset, changes, entry=entry, spec=spec, **run)
 
 
 def spec_of(run: RunConfig) -> AgentSpec:
-    """The spec ``run`` was resolved from (its entry for an outside agent)."""
-    return lookup(run.entry or run.agent)
+    """The spec ``run`` was resolved from: the one it carries, else looked up (its entry for
+    an outside agent)."""
+    return run.spec if run.spec is not None else lookup(run.entry or run.agent)
 
 
 def build(run: RunConfig) -> Agent:
@@ -263,10 +198,11 @@ def restore(directory: str | os.PathLike, device: str | None = None,
         raise ValueError(f"checkpoint {str(directory)!r} holds outside agent {entry!r}: "
                          "rebuilding it imports and runs that code; pass --trust-code if you "
                          "trust it")
-    spec = check_agent(entry or name)
-    run = resolve(entry or name, record["preset"] if spec.presets else None,
-                  record.get("overrides") or None, seed=record["seed"], task=record["task"],
-                  protocol=record["protocol"], device=device)
+    spec = lookup(entry or name)
+    run = _resolved(spec, entry or name, record["preset"] if spec.presets else None,
+                    record.get("overrides") or None, None,
+                    {"seed": record["seed"], "task": record["task"],
+                     "protocol": record["protocol"], "device": device})
     agent = build(run)
     if not isinstance(agent, kind):
         raise ValueError(f"checkpoint {str(directory)!r} holds a {type(agent).__name__}, "

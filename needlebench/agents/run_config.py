@@ -13,10 +13,13 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 from ..atomic import write_atomic
 from ..untrusted import read_json
+
+if TYPE_CHECKING:
+    from .spec import AgentSpec
 
 RUN_RECORD = "run.json"
 
@@ -38,7 +41,9 @@ class RunConfig:
     """One run's identity: the agent, its resolved config, and where and how it runs.
 
     ``config`` is the agent's typed config (None for agents without hyperparameters);
-    ``overrides`` are the typed ``--set`` changes from the preset's (and variant's) values.
+    ``overrides`` are the typed ``--set`` changes from the preset's (and variant's) values;
+    ``spec``, the agent's spec it was resolved from (not part of its identity: never compared,
+    hashed or recorded), so the run looks its agent up once.
     """
 
     agent: str
@@ -51,6 +56,7 @@ class RunConfig:
     device: str | None = None
     threads: int | None = None
     entry: str | None = None  # an outside agent's name as looked up (module:Class, a plugin's)
+    spec: AgentSpec | None = field(default=None, compare=False, repr=False)
 
     def config_dict(self) -> dict:
         return as_dict(self.config)

@@ -48,6 +48,7 @@ from ..tasks.actions import (
     Z_PLUS,
 )
 from .base import Agent
+from .spec import register_agent
 
 MAX_OFFSET_MM = 1.2
 SAFE_HEIGHT_MM = 3.0
@@ -249,3 +250,10 @@ class ScriptedAgent(Agent):
         needle, order, memo = self._needle_and_order()
         return equally_good(np.asarray(scene.tip, float), float(scene.yaw), needle, memo=memo,
                             approach=self.approach, order=order)
+
+
+register_agent(name="scripted", build=lambda run: ScriptedAgent(seed=run.seed),
+               entry=f"{__name__}:ScriptedAgent", supervision=ScriptedAgent.supervision,
+               description="The scripted demonstrator: it plans from the simulator's needle pose "
+                           "(the privileged state), and produces the protocols' "
+                           "demonstrations.")

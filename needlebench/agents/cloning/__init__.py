@@ -2,4 +2,4 @@
 
 :mod:`.config` holds the hyperparameters and presets, :mod:`.nets` the policy network and
 augmentation, :mod:`.data` the labelled dataset and the labelled roll-out, :mod:`.agent` the
-agent."""
+agent, :mod:`.spec` the declarations of ``bc`` and ``dagger``."""

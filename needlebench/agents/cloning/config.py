@@ -124,9 +124,6 @@ PRESETS: dict[str, CloningConfig] = {
                          preset="tiny"),
 }
 
-#: Variants by agent name: overlays on a preset.
-VARIANTS: dict[str, dict] = {"bc": {}, "dagger": {"dagger": True}}
-
 
 def supervision(config: Mapping[str, Any]) -> str:
     """What a cloner with ``config`` learns from (files written before the ``dagger`` field
