@@ -1,0 +1,38 @@
+"""``docs/gen_pages.py`` run without mkdocs: what it writes, and its functions."""
+
+from __future__ import annotations
+
+import io
+import runpy
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+GEN_PAGES = Path(__file__).resolve().parents[1] / "docs" / "gen_pages.py"
+
+
+class _File(io.StringIO):
+    def __init__(self, written: dict, path: str, binary: bool) -> None:
+        super().__init__()
+        self.written, self.path, self.binary, self.data = written, path, binary, b""
+
+    def write(self, data):  # text or bytes, as the page is opened
+        if self.binary:
+            self.data += data
+            return len(data)
+        return super().write(data)
+
+    def __exit__(self, *exc) -> None:
+        self.written[self.path] = self.data if self.binary else self.getvalue()
+
+
+def generate(monkeypatch: pytest.MonkeyPatch) -> tuple[dict[str, str | bytes], dict]:
+    """(every page ``gen_pages.py`` writes, by path; its namespace), ``mkdocs_gen_files``
+    replaced by a stand-in that keeps the pages in memory."""
+    written: dict[str, str | bytes] = {}
+    stand_in = types.ModuleType("mkdocs_gen_files")
+    stand_in.open = lambda path, mode="r": _File(written, path, "b" in mode)
+    monkeypatch.setitem(sys.modules, "mkdocs_gen_files", stand_in)
+    return written, runpy.run_path(str(GEN_PAGES))
