@@ -9,9 +9,11 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from ..seeds import eval_seeds
-from ..tasks.registry import HELDOUT_TASKS, NEEDLES, NOISE_LEVELS, task_id, version_of, versioned
+from ..tasks.registry import HELDOUT_TASKS, NOISE_LEVELS, task_id, version_of, versioned
 
-TRANSFER_TASKS = tuple(task_id(name) for name in NEEDLES)  # the paper's five needles
+#: The paper's five needles (named here: a needle added to the tasks changes no protocol).
+TRANSFER_TASKS = tuple(task_id(name) for name in ("Standard", "Small", "Large", "Irregular1",
+                                                  "Irregular2"))
 FAMILY_TASKS = TRANSFER_TASKS + tuple(HELDOUT_TASKS)  # the paper's needles, then held-out ones
 ROBUSTNESS_TASKS = (task_id("Standard"), *(task_id("Standard", noise) for noise in NOISE_LEVELS))
 

@@ -32,7 +32,16 @@ import numpy as np
 
 from ..atomic import atomic_path
 
-NAMED = ("standard", "small", "large", "irregular1", "irregular2")
+#: The named needles: name -> (its shape's family, as :func:`_shape` draws it; its size against
+#: the standard's 16 × 11 mm footprint, wire included). Each is a task id's needle
+#: (:mod:`~needlebench.tasks.registry`); its description is this module's table.
+NAMED: dict[str, tuple[str, float]] = {
+    "standard": ("arc", 1.0),
+    "small": ("arc", 0.75),
+    "large": ("arc", 1.3),
+    "irregular1": ("j", 1.0),
+    "irregular2": ("s", 1.0),
+}
 
 #: Ranges the procedural ``random`` needle is drawn from (uniform).
 RANDOM_RANGES = {
@@ -222,9 +231,8 @@ def named_needle(name: str) -> Needle:
     """One of :data:`NAMED`; the standard arc fits a 16 × 11 mm footprint."""
     if name not in NAMED:
         raise ValueError(f"unknown needle {name!r}; choose one of {', '.join(NAMED)} or a mesh path")
-    family = {"irregular1": "j", "irregular2": "s"}.get(name, "arc")
+    family, scale = NAMED[name]
     xy = _fit_box(_shape(family), _INNER_BOX)
-    scale = {"small": 0.75, "large": 1.3}.get(name, 1.0)
     # Scale the footprint including the wire, so "large" is 1.3× the standard's outline.
     return _from_centreline(name, xy * scale, _STANDARD_WIRE * scale)
 

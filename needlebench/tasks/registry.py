@@ -1,7 +1,9 @@
 """The table of task ids. ``import needlebench`` registers every one with Gymnasium.
 
-Every id comes in each task version (:mod:`~needlebench.tasks.versions`): ``-v0`` and ``-v1``
-differ in what the camera sees only.
+A task kind (:data:`KINDS`) is an environment class; each kind has an id per named needle
+(:data:`~needlebench.tasks.needles.NAMED`) and depth-noise level, ``Random`` and every held-out
+needle, and every id comes in each task version (:mod:`~needlebench.tasks.versions`): ``-v0``
+and ``-v1`` differ in what the camera sees only.
 
 The ids add no ``TimeLimit`` (``max_episode_steps=None``): the env truncates itself at its
 ``horizon`` with the FSM's timeout reward, so ``gym.make(id, horizon=200)`` runs 200 steps.
@@ -14,18 +16,16 @@ import re
 import gymnasium as gym
 
 from .heldout import HELDOUT
+from .needles import NAMED
 from .versions import VERSIONS
 
-ENTRY_POINT = "needlebench.tasks.needle_pick:NeedlePickEnv"
+#: The task kinds: the first word of their ids -> their environment class (``module:Class``,
+#: taking the ids' ``needle``, ``depth_noise`` and ``version`` keywords).
+KINDS: dict[str, str] = {
+    "NeedlePick": "needlebench.tasks.needle_pick:NeedlePickEnv",
+}
 #: The task a command runs when none is named: the standard needle, newest version.
 DEFAULT_TASK = "NeedlePick-Standard-v1"
-NEEDLES = {
-    "Standard": "standard",
-    "Small": "small",
-    "Large": "large",
-    "Irregular1": "irregular1",
-    "Irregular2": "irregular2",
-}
 NOISE_LEVELS = {"Noise10": 0.1, "Noise50": 0.5}
 #: One evaluation task per held-out needle (:mod:`~needlebench.tasks.heldout`), no noise.
 HELDOUT_TASKS: dict[str, str] = {f"NeedlePick-Heldout-{part}-v0": name
@@ -50,19 +50,30 @@ def versioned(task_id: str, version: int) -> str:
     return _VERSION.sub(f"-v{version}", task_id)
 
 
-def task_id(needle: str, noise: str | None = None) -> str:
-    """The ``-v0`` id of a needle of :data:`NEEDLES` (``noise``: a key of :data:`NOISE_LEVELS`)."""
-    return f"NeedlePick-{needle}{f'-{noise}' if noise else ''}-v0"
+def task_id(needle: str, noise: str | None = None, kind: str = "NeedlePick") -> str:
+    """The ``-v0`` id of a needle's part of an id (``Standard``: a named needle capitalised;
+    ``noise``: a key of :data:`NOISE_LEVELS`) in task ``kind``."""
+    return f"{kind}-{needle}{f'-{noise}' if noise else ''}-v0"
 
 
-def _table() -> dict[str, dict]:
-    base = {"NeedlePick-v0": {"needle": "standard"}}
-    for name, needle in NEEDLES.items():
-        base[task_id(name)] = {"needle": needle}
-        for suffix, eta in NOISE_LEVELS.items():
-            base[task_id(name, suffix)] = {"needle": needle, "depth_noise": eta}
-    base["NeedlePick-Random-v0"] = {"needle": "random"}
-    base.update({task: {"needle": needle} for task, needle in HELDOUT_TASKS.items()})
+def kind_of(task: str) -> str:
+    """The kind of a task id (its first word): ``NeedlePick-Small-v1`` -> ``NeedlePick``."""
+    return task.split("-")[0]
+
+
+def task_table() -> dict[str, dict]:
+    """Every task id and its environment's keywords, from :data:`KINDS`, the named needles,
+    :data:`NOISE_LEVELS`, the held-out needles and the versions (read now)."""
+    base = {"NeedlePick-v0": {"needle": "standard"}}  # the first id, as it always was
+    for kind in KINDS:
+        for needle in NAMED:
+            base[task_id(needle.capitalize(), kind=kind)] = {"needle": needle}
+            for suffix, eta in NOISE_LEVELS.items():
+                base[task_id(needle.capitalize(), suffix, kind)] = {"needle": needle,
+                                                                     "depth_noise": eta}
+        base[task_id("Random", kind=kind)] = {"needle": "random"}
+        base.update({task_id(f"Heldout-{part}", kind=kind): {"needle": needle}
+                     for needle, part in HELDOUT.items()})
     tasks = dict(base)  # v0's kwargs carry no version: its ids are as they always were
     for number in VERSIONS:
         if number:
@@ -71,10 +82,12 @@ def _table() -> dict[str, dict]:
     return tasks
 
 
-TASKS: dict[str, dict] = _table()
+TASKS: dict[str, dict] = task_table()
 
 
 def register_all() -> None:
-    for task_id, kwargs in TASKS.items():
-        if task_id not in gym.registry:
-            gym.register(task_id, entry_point=ENTRY_POINT, kwargs=kwargs, max_episode_steps=None)
+    """Register every id of :data:`TASKS` not registered yet, with its kind's class."""
+    for task, kwargs in TASKS.items():
+        if task not in gym.registry:
+            gym.register(task, entry_point=KINDS[kind_of(task)], kwargs=kwargs,
+                         max_episode_steps=None)
