@@ -6,9 +6,10 @@ From the code and the committed data, never typed by hand:
   the needle tables in the ``needles`` / ``heldout`` docstrings, the env's spaces and the
   ``NeedlePickEnv`` docstring (rewards, arguments, version history); images from
   ``docs/render_images.py``;
-- ``agents/<name>.md``: one page per agent of ``needlebench.agents.registry.AGENTS`` (presets,
-  settable keys, supervision) with its leaderboard rows (``leaderboard/submissions``, through
-  ``needlebench.leaderboard.tables``) and the command that reproduces each;
+- ``agents/<name>.md``: one page per agent of ``needlebench.agents.registry.AGENTS`` (its
+  declaration's description, presets, settable keys, supervision) with its leaderboard rows
+  (``leaderboard/submissions``, through ``needlebench.leaderboard.tables``) and the command
+  that reproduces each;
 - ``leaderboard/index.md``: the leaderboard page itself (``needlebench.leaderboard.pages``), and
   ``leaderboard/paper.md``, the paper's table beside needlebench's (``.paper_table``);
 - the ``<!-- gen:NAME -->`` markers of the hand-written pages (protocols table, results
@@ -440,6 +441,7 @@ SUMMARY = ["* [Home](index.md)",
            "    * [Submit and verify](submit.md)",
            "* [Speed](speed.md)",
            "* [Your agent](your-agent.md)",
+           "* [Contributing](contributing.md)",
            "* API reference", *[f"    * [{m}](api/{m}.md)" for m in
                                 ("needlebench", "needlebench.agents", "needlebench.protocols",
                                  "needlebench.tasks")],
