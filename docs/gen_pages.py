@@ -3,9 +3,10 @@
 From the code and the committed data, never typed by hand:
 
 - ``tasks/<needle>.md``: one task card per needle family (``sitegen/tasks.py``);
-- ``agents/<name>.md``: one page per agent of ``needlebench.agents.registry.AGENTS`` (presets,
-  settable keys, supervision) with its leaderboard rows (``leaderboard/submissions``, through
-  ``needlebench.leaderboard.tables``) and the command that reproduces each;
+- ``agents/<name>.md``: one page per agent of ``needlebench.agents.registry.AGENTS`` (its
+  declaration's description, presets, settable keys, supervision) with its leaderboard rows
+  (``leaderboard/submissions``, through ``needlebench.leaderboard.tables``) and the command
+  that reproduces each;
 - ``leaderboard/index.md``: the leaderboard page itself (``needlebench.leaderboard.pages``), and
   ``leaderboard/paper.md``, the paper's table beside needlebench's (``.paper_table``);
 - the ``<!-- gen:NAME -->`` markers and ``{{ name }}`` values of the hand-written pages
@@ -58,33 +59,6 @@ def write(path: str, text: str) -> None:
 
 # ---- agents --------------------------------------------------------------------------------
 
-AGENT_TEXT = {
-    "random": "Uniform random actions: the floor of every table.",
-    "scripted": "The scripted demonstrator: it plans from the simulator's needle pose (the "
-                "privileged state), and produces the protocols' demonstrations.",
-    "dreamerfd": "DreamerfD, the paper's method: a DreamerV2 world model trained from the "
-                 "reward and the protocol's demonstrations, with a behaviour-cloning loss, DSA "
-                 "images and the Virtual Clutch.",
-    "dreamerv2": "The authors' DreamerV2 baseline: DreamerfD without the behaviour-cloning "
-                 "loss, on the mixed image and scalars; their demonstrations stay in the "
-                 "replay, with their batch's updates, and the clutch.",
-    "dreamerv2-no-demos": "DreamerV2 from the reward alone: no demonstrations, mixed image.",
-    "dreamerfd-no-bc": "The paper's ablation: DreamerfD without the behaviour-cloning loss.",
-    "dreamerfd-no-actor-grad": "The paper's ablation: DreamerfD without the actor's "
-                               "REINFORCE gradient.",
-    "dreamerfd-no-dsa": "The paper's ablation: DreamerfD on the mixed image instead of DSA.",
-    "dreamerfd-no-clutch": "The paper's ablation: DreamerfD without the Virtual Clutch.",
-    "ppo": "Stable-Baselines3 PPO on the DSA image, from the reward.",
-    "ppo-state": "Stable-Baselines3 PPO on the privileged state, from the reward.",
-    "bc": "Behaviour cloning: a CNN on the DSA image cloned from the protocol's "
-          "demonstrations (cross-entropy on the demonstrator's action, random shifts), "
-          "sampling at a temperature. `--set obs=state` clones on the state instead "
-          "(privileged: perfect perception).",
-    "dagger": "`bc`, then DAgger: the training steps go to rounds of its own β-mixed rollouts, "
-              "every visited state labelled by the demonstrator (the online expert).",
-}
-
-
 def field_comments(cls: type) -> dict[str, str]:
     """A dataclass's fields' trailing ``# comments`` in its source."""
     out: dict[str, str] = {}
@@ -103,10 +77,10 @@ def field_comments(cls: type) -> dict[str, str]:
 
 
 def default_text(spec) -> str:
-    if spec.default is None:
+    if not spec.presets:
         return "—"
-    if spec.default is registry._dreamer_default:
-        return "`paper` with CUDA, `cpu` without"
+    if callable(spec.default_preset):  # its docstring says how it picks
+        return inspect.getdoc(spec.default_preset)
     return f"`{spec.default()}`"
 
 
@@ -153,17 +127,16 @@ def agent_rows(name: str) -> list[tuple[Table, list[str]]]:
 
 
 def agent_page(name: str, spec) -> str:
-    lines = [f"# `{name}`", "", AGENT_TEXT.get(name, ""), "",
+    lines = [f"# `{name}`", "", spec.description, "",
              md_table(["family", "supervision (default config)", "presets", "default preset"],
                       [[spec.family, f"`{spec.supervision({})}`",
                         ", ".join(f"`{p}`" for p in spec.presets) or "—", default_text(spec)]]),
              "", "Supervision is what the agent learns from ("
              + ", ".join(f"`{k}`: {v}" for k, v in SUPERVISION.items()) + ").",
              ""]
-    variant = registry.DREAMER_VARIANTS.get(name)
-    if variant:
-        lines += ["Its overlay on every DreamerfD preset: "
-                  + ", ".join(f"`{k}={v!r}`" for k, v in variant.items()) + ".", ""]
+    if spec.variant:
+        lines += ["Its overlay on every preset: "
+                  + ", ".join(f"`{k}={v!r}`" for k, v in spec.variant.items()) + ".", ""]
     other = [p for p in spec.presets if p not in ("smoke", "tiny")  # the quick start's, tests'
              and p != (spec.default() if spec.default else None)]
     lines += ["## Run it", "", "```bash",
@@ -283,6 +256,7 @@ SUMMARY = ["* [Home](index.md)",
            "    * [Submit and verify](submit.md)",
            "* [Speed](speed.md)",
            "* [Your agent](your-agent.md)",
+           "* [Contributing](contributing.md)",
            "* API reference", *[f"    * [{m}](api/{m}.md)" for m in
                                 ("needlebench", "needlebench.agents", "needlebench.protocols",
                                  "needlebench.tasks")],
