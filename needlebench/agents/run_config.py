@@ -13,13 +13,10 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 from ..atomic import write_atomic
 from ..untrusted import read_json
-
-if TYPE_CHECKING:
-    from .spec import AgentSpec
 
 RUN_RECORD = "run.json"
 
@@ -56,7 +53,8 @@ class RunConfig:
     device: str | None = None
     threads: int | None = None
     entry: str | None = None  # an outside agent's name as looked up (module:Class, a plugin's)
-    spec: AgentSpec | None = field(default=None, compare=False, repr=False)
+    # its agents.spec.AgentSpec (not imported here: spec.py imports this module)
+    spec: Any = field(default=None, compare=False, repr=False)
 
     def config_dict(self) -> dict:
         return as_dict(self.config)
