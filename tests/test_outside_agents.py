@@ -10,19 +10,19 @@ from pathlib import Path
 import pytest
 
 import needlebench
-from needlebench.agents.marks import SaveAtMarks
 from needlebench.agents.registry import lookup
 from needlebench.cli import main
 from needlebench.leaderboard import submissions as subs
 from needlebench.leaderboard.pages import render
 from needlebench.protocols import results
+from needlebench.protocols.marks import SaveAtMarks
 from needlebench.protocols.specs import PROTOCOLS, Protocol
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "needlebench-reinforce"
 ENTRY = "needlebench_reinforce.agent:Reinforce"
-TRANSFER = Protocol("test-outside-transfer", "test", 0, 0, 2,
+TRANSFER = Protocol(id="test-outside-transfer", note="test", train_steps=0, eval_every=0, eval_episodes=2,
                     eval_tasks=("NeedlePick-Standard-v0", "NeedlePick-Small-v0"))
-TINY = Protocol("test-outside", "test-sized", train_steps=20, eval_every=10, eval_episodes=1)
+TINY = Protocol(id="test-outside", note="test-sized", train_steps=20, eval_every=10, eval_episodes=1)
 
 
 @pytest.fixture
@@ -289,7 +289,7 @@ def test_an_sb3_loop_saves_at_the_protocol_s_marks(tmp_path, monkeypatch):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from needlebench.agents.marks import sb3_callback
+    from needlebench.protocols.marks import sb3_callback
     from needlebench.tasks.wrappers import make_env
 
     monkeypatch.setitem(PROTOCOLS, TINY.id, TINY)

@@ -1,155 +1,37 @@
 """Every agent name, and a run's identity resolved once.
 
-:func:`resolve` turns what a user names (agent, preset, ``--set`` overrides, protocol, task,
-seed, device, threads) into a frozen :class:`RunConfig` at the edges (``run``, ``eval``, the
-sweep grid, :func:`from_checkpoint`); :func:`build` makes the agent from it, and the runner
-names, hashes and records the run from it. An agent's config is a frozen dataclass; presets and
-variants are overlays on it, so ``--set`` is typed and compared against the variant's own
-values. The default preset is one rule (:func:`resolve`). Nothing heavy (torch, SB3) is
-imported until an agent is built.
+Each built-in agent declares itself beside its class (:func:`~.spec.register_agent`); this
+module imports the declaring modules (:data:`DECLARING`, in the order ``needlebench list`` and
+the docs show them) and looks a name up: a built-in one, ``package.module:ClassName`` or an
+installed entry point (:func:`lookup`). :func:`resolve` turns what a user names (agent, preset,
+``--set`` overrides, protocol, task, seed, device, threads) into a frozen :class:`RunConfig`
+that carries the spec it was resolved from, so a run looks its agent up once; :func:`build`
+makes the agent from it, and the runner names, hashes and records the run from it. An agent's
+config is a frozen dataclass; presets and variants are overlays on it, so ``--set`` is typed
+and compared against the variant's own values. Nothing heavy (torch, SB3) is imported until an
+agent is built.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import os
-from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
+from ..version import __version__
 from . import outside
 from .base import Agent, same_config
-from .random import RandomAgent
-from .run_config import RunConfig, as_dict, read_run_record
-from .scripted import ScriptedAgent
+from .overrides import typed_overrides
+from .run_config import RunConfig, read_run_record
+from .spec import AGENTS, AgentSpec
 
-#: Config fields that ``--set`` cannot change: what names the preset or the variant.
-FIXED = frozenset({"preset", "policy"})
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """How to build an agent: ``build(run)``; its presets (``configs(preset)`` is the variant's
-    typed config on that preset) and its default preset; ``configs`` None: no hyperparameters.
-    ``supervision(config)`` is what it learns from with that config (a config of a results
-    file); an outside agent has its class ``cls`` and how it was found, ``origin`` (its
-    ``entry``, the name it was looked up by, its distribution where an entry point says it;
-    None: needlebench's own, whose class is ``entry``); :meth:`origin_record` says the rest when
-    a file needs it."""
-
-    build: Callable[[RunConfig], Agent]
-    configs: Callable[[str], Any] | None = None
-    presets: tuple[str, ...] = ()
-    default: Callable[[], str] | None = None
-    family: str = "baseline"
-    supervision: Callable[[Mapping[str, Any]], str] = lambda config: "none"
-    name: str = ""
-    origin: Mapping[str, Any] | None = None
-    cls: type | None = None
-    entry: str = ""  # a built-in agent's class, module:ClassName (its files' origin entry)
-
-    def fields(self, preset: str) -> dict[str, Any]:
-        """The settable hyperparameters on ``preset`` and their values (``--set key=value``)."""
-        if self.configs is None:
-            return {}
-        return {k: v for k, v in as_dict(self.configs(preset)).items() if k not in FIXED}
-
-    @property
-    def source(self) -> str:
-        """Where it comes from, as ``needlebench list`` shows it."""
-        if self.origin is None:
-            return "needlebench"
-        dist, version = self.origin["dist"] or outside.distribution_of(self.cls)
-        return f"{dist} {version}" if dist else f"{self.origin['entry']} (no distribution)"
-
-    def origin_record(self) -> dict:
-        """An outside agent's ``agent.origin``: entry, distribution, version and source digest
-        (hashed now, from the code installed now)."""
-        return outside.origin(self.cls, self.origin["entry"], self.origin["dist"])
-
-
-# ---- the agents ---------------------------------------------------------------------------
-
-def _plain(cls) -> AgentSpec:
-    return AgentSpec(lambda run: cls(seed=run.seed), supervision=lambda config: cls.supervision,
-                     name=cls.name, entry=f"{cls.__module__}:{cls.__qualname__}")
-
-
-def _dreamer_default() -> str:
-    import torch
-
-    return "paper" if torch.cuda.is_available() else "cpu"
-
-
-# DreamerfD and its variants: overlays on the preset, per name.
-DREAMER_VARIANTS: dict[str, dict] = {
-    "dreamerfd": {},
-    # The authors' DreamerV2 baseline (their Dreamer.yaml): BC weight 0 and the scalar inputs;
-    # their demonstrations stay in the replay, with their batch's updates, and the clutch.
-    "dreamerv2": {"bc": 0.0, "obs": "mixed"},
-    # DreamerV2 with no demonstrations at all (the reward alone), image and scalars.
-    "dreamerv2-no-demos": {"demos": False, "bc": 0.0, "obs": "mixed", "h_clutch": 0},
-    "dreamerfd-no-bc": {"bc": 0.0},
-    "dreamerfd-no-actor-grad": {"reinforce": 0.0},
-    "dreamerfd-no-dsa": {"obs": "mixed"},
-    "dreamerfd-no-clutch": {"h_clutch": 0},
-}
-
-
-def _dreamer(name: str) -> AgentSpec:
-    from .dreamer.config import PRESETS, supervision
-
-    def configs(preset: str):
-        return PRESETS[preset].replace(**DREAMER_VARIANTS[name])
-
-    def build(run: RunConfig) -> Agent:
-        from .dreamer.agent import Dreamer
-
-        return Dreamer(run.config, name=name, seed=run.seed, device=run.device)
-
-    return AgentSpec(build, configs, tuple(PRESETS), _dreamer_default, "DreamerV2 family",
-                     lambda config: supervision({**DREAMER_VARIANTS[name], **config}), name,
-                     entry="needlebench.agents.dreamer.agent:Dreamer")
-
-
-def _ppo(name: str) -> AgentSpec:
-    from .ppo import PRESETS, VARIANTS, supervision
-
-    def build(run: RunConfig) -> Agent:
-        from .ppo import PPOAgent
-
-        return PPOAgent(run.config, name=name, seed=run.seed, preset=run.preset,
-                        device=run.device)
-
-    return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
-                     lambda: "default", supervision=lambda config: supervision(
-                         {**VARIANTS[name], **config}), name=name,
-                     entry="needlebench.agents.ppo:PPOAgent")
-
-
-def _cloner(name: str) -> AgentSpec:
-    from .cloning.config import PRESETS, VARIANTS, supervision
-
-    def build(run: RunConfig) -> Agent:
-        from .cloning.agent import Cloner
-
-        return Cloner(run.config, name=name, seed=run.seed, device=run.device)
-
-    return AgentSpec(build, lambda p: PRESETS[p].replace(**VARIANTS[name]), tuple(PRESETS),
-                     lambda: "cpu", "cloning",
-                     lambda config: supervision({**VARIANTS[name], **config}), name,
-                     entry="needlebench.agents.cloning.agent:Cloner")
-
-
-#: Every built-in agent, by name (outside ones: :func:`lookup`).
-AGENTS: dict[str, AgentSpec] = {
-    "random": _plain(RandomAgent),
-    "scripted": _plain(ScriptedAgent),
-    **{name: _dreamer(name) for name in DREAMER_VARIANTS},
-    "ppo": _ppo("ppo"),
-    "ppo-state": _ppo("ppo-state"),
-    "bc": _cloner("bc"),
-    "dagger": _cloner("dagger"),
-}
+#: The modules that declare the built-in agents, imported in this order.
+DECLARING = ("needlebench.agents.random", "needlebench.agents.scripted",
+             "needlebench.agents.dreamer.spec", "needlebench.agents.ppo",
+             "needlebench.agents.cloning.spec")
+for _module in DECLARING:
+    importlib.import_module(_module)
 
 
 def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None = None) -> AgentSpec:
@@ -175,10 +57,9 @@ def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None =
             agent.name = name  # base Agent.save and check_checkpoint write and read it
         return agent
 
-    return AgentSpec(build, presets.__getitem__ if presets else None, tuple(presets),
-                     lambda: "default", "outside",
-                     lambda config: cls.supervision, name,
-                     {"entry": entry, "lookup": given, "dist": dist}, cls)
+    return AgentSpec(name=name, build=build, preset_configs=presets, default_preset="default",
+                     family="outside", rule=lambda config: cls.supervision,
+                     origin={"entry": entry, "lookup": given, "dist": dist}, cls=cls)
 
 
 def lookup(name: str) -> AgentSpec:
@@ -187,8 +68,7 @@ def lookup(name: str) -> AgentSpec:
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f"bad agent name {name!r}")
     if name in AGENTS:
-        spec = AGENTS[name]
-        return spec if spec.name == name else dataclasses.replace(spec, name=name)
+        return AGENTS[name]
     if outside.is_entry(name):
         return _outside(outside.import_class(name), name)
     point = outside.find_entry_point(name)
@@ -221,8 +101,6 @@ def origin_of(run: RunConfig, agent: Agent, commit: str | None = None) -> dict:
     spec = spec_of(run)
     if spec.origin is not None:
         return spec.origin_record()
-    from .. import __version__
-
     cls = type(agent)
     return {**outside.origin(cls, f"{cls.__module__}:{cls.__qualname__}",
                              ("needlebench", __version__)), "commit": commit}
@@ -237,30 +115,41 @@ def builtin_supervision(name: str, config: Mapping[str, Any]) -> str | None:
 
 # ---- resolving a run ----------------------------------------------------------------------
 
-def check_agent(name: str, preset: str | None = None) -> AgentSpec:
-    """The spec of agent ``name`` (:func:`lookup`); a preset it does not have is refused."""
-    spec = lookup(name)
+def _check_preset(spec: AgentSpec, label: str, preset: str | None) -> AgentSpec:
     if preset is not None and preset not in spec.presets:
         if not spec.presets:
-            raise ValueError(f"agent {name!r} has no presets, got preset {preset!r}")
-        raise ValueError(f"unknown preset {preset!r} for agent {name!r}; choose one of "
+            raise ValueError(f"agent {label!r} has no presets, got preset {preset!r}")
+        raise ValueError(f"unknown preset {preset!r} for agent {label!r}; choose one of "
                          f"{', '.join(spec.presets)}")
     return spec
 
 
+def check_agent(name: str, preset: str | None = None) -> AgentSpec:
+    """The spec of agent ``name`` (:func:`lookup`); a preset it does not have is refused."""
+    return _check_preset(lookup(name), name, preset)
+
+
 def resolve(agent: str, preset: str | None = None, overrides: Mapping[str, Any] | None = None,
             *, protocol_preset: str | None = None, **run: Any) -> RunConfig:
-    """The :class:`RunConfig` of ``agent``: ``preset``, else the protocol's preset
-    (``protocol_preset``) where the agent has it, else the agent's default; ``overrides``
-    (values as given or as command-line text) typed against that preset's variant. ``run``:
-    seed, task, protocol, device, threads. Unknown names, presets and keys are refused."""
-    spec = check_agent(agent, preset)
+    """The :class:`RunConfig` of ``agent`` (looked up once; the run carries its spec):
+    ``preset``, else the protocol's preset (``protocol_preset``) where the agent has it, else
+    the agent's default; ``overrides`` (values as given or as command-line text) typed against
+    that preset's variant. ``run``: seed, task, protocol, device, threads. Unknown names,
+    presets and keys are refused."""
+    return _resolved(check_agent(agent, preset), agent, preset, overrides, protocol_preset, run)
+
+
+def _resolved(spec: AgentSpec, label: str, preset: str | None,
+              overrides: Mapping[str, Any] | None, protocol_preset: str | None,
+              run: Mapping[str, Any]) -> RunConfig:
+    """:func:`resolve` on a spec looked up already (``label``: the name it was given)."""
+    _check_preset(spec, label, preset)
     entry = None if spec.origin is None else spec.origin["lookup"]
-    if spec.configs is None:
+    if not spec.presets:
         if overrides:
-            raise ValueError(f"agent {agent!r} has no hyperparameters to set, got "
+            raise ValueError(f"agent {label!r} has no hyperparameters to set, got "
                              f"{', '.join(overrides)}")
-        return RunConfig(spec.name, entry=entry, **run)  # preset "default": no presets
+        return RunConfig(spec.name, entry=entry, spec=spec, **run)  # preset "default"
     if preset is None:
         preset = protocol_preset if protocol_preset in spec.presets else spec.default()
     config = spec.configs(preset)
@@ -269,12 +158,13 @@ def resolve(agent: str, preset: str | None = None, overrides: Mapping[str, Any] 
         config = dataclasses.replace(config, **changes)
     except (TypeError, ValueError) as exc:  # the config's own checks of the new values
         raise ValueError(f"{spec.name}: {exc}") from None
-    return RunConfig(spec.name, config, preset, changes, entry=entry, **run)
+    return RunConfig(spec.name, config, preset, changes, entry=entry, spec=spec, **run)
 
 
 def spec_of(run: RunConfig) -> AgentSpec:
-    """The spec ``run`` was resolved from (its entry for an outside agent)."""
-    return lookup(run.entry or run.agent)
+    """The spec ``run`` was resolved from: the one it carries, else looked up (its entry for
+    an outside agent)."""
+    return run.spec if run.spec is not None else lookup(run.entry or run.agent)
 
 
 def build(run: RunConfig) -> Agent:
@@ -308,10 +198,11 @@ def restore(directory: str | os.PathLike, device: str | None = None,
         raise ValueError(f"checkpoint {str(directory)!r} holds outside agent {entry!r}: "
                          "rebuilding it imports and runs that code; pass --trust-code if you "
                          "trust it")
-    spec = check_agent(entry or name)
-    run = resolve(entry or name, record["preset"] if spec.presets else None,
-                  record.get("overrides") or None, seed=record["seed"], task=record["task"],
-                  protocol=record["protocol"], device=device)
+    spec = lookup(entry or name)
+    run = _resolved(spec, entry or name, record["preset"] if spec.presets else None,
+                    record.get("overrides") or None, None,
+                    {"seed": record["seed"], "task": record["task"],
+                     "protocol": record["protocol"], "device": device})
     agent = build(run)
     if not isinstance(agent, kind):
         raise ValueError(f"checkpoint {str(directory)!r} holds a {type(agent).__name__}, "
@@ -323,50 +214,3 @@ def restore(directory: str | os.PathLike, device: str | None = None,
                          f"overrides {record.get('overrides') or {}}")
     agent.load(directory)
     return run, agent
-
-
-# ---- typed overrides ----------------------------------------------------------------------
-
-def _parse(agent: str, key: str, value: Any, default: Any) -> Any:
-    kind = type(default)
-    if isinstance(value, str) and kind is not str:
-        text = value.strip().lower()
-        try:
-            if kind is bool:
-                if text not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError
-                return text in ("true", "1", "yes")
-            return kind(text)
-        except ValueError:
-            raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}") from None
-    if kind is float and type(value) is int:
-        return float(value)
-    if type(value) is not kind:
-        raise ValueError(f"{agent}: {key}={value!r} is not of type {kind.__name__}")
-    return value
-
-
-def typed_overrides(agent: str, defaults: Mapping[str, Any],
-                    overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``overrides`` typed like ``defaults``, without those equal to the default. Unknown keys
-    are refused with the list of valid ones."""
-    out = {}
-    for key, value in (overrides or {}).items():
-        if key not in defaults:
-            raise ValueError(f"{agent} has no hyperparameter {key!r}; valid: "
-                             f"{', '.join(sorted(defaults))}")
-        typed = _parse(agent, key, value, defaults[key])
-        if typed != defaults[key]:  # the preset's own value changes nothing
-            out[key] = typed
-    return out
-
-
-def parse_set(items: list[str]) -> dict[str, str]:
-    """``["key=value", ...]`` (the CLI's ``--set``) as a mapping; later keys win."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        out[key.strip()] = value.strip()
-    return out

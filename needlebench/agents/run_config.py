@@ -38,7 +38,9 @@ class RunConfig:
     """One run's identity: the agent, its resolved config, and where and how it runs.
 
     ``config`` is the agent's typed config (None for agents without hyperparameters);
-    ``overrides`` are the typed ``--set`` changes from the preset's (and variant's) values.
+    ``overrides`` are the typed ``--set`` changes from the preset's (and variant's) values;
+    ``spec``, the agent's spec it was resolved from (not part of its identity: never compared,
+    hashed or recorded), so the run looks its agent up once.
     """
 
     agent: str
@@ -51,6 +53,8 @@ class RunConfig:
     device: str | None = None
     threads: int | None = None
     entry: str | None = None  # an outside agent's name as looked up (module:Class, a plugin's)
+    # its agents.spec.AgentSpec (not imported here: spec.py imports this module)
+    spec: Any = field(default=None, compare=False, repr=False)
 
     def config_dict(self) -> dict:
         return as_dict(self.config)

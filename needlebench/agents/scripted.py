@@ -14,11 +14,13 @@ frame, one axis at a time in a fixed order):
 4. the target: the point of the 2 mm lattice reachable from the tip nearest the grasp point
    that lies within :data:`MAX_OFFSET_MM` of the wire, with no wire under a blade, inside the
    workspace (else the next grasp point), with the yaw rounded to the 10° lattice;
-5. at a safe height, move along x until aligned, then y, then yaw (the authors' tie order);
-   then descend as far as the workspace allows and close the jaw. ``approach="high"`` (the
-   default) aligns at the height the episode starts at;
+5. move along x until aligned, then y, then yaw (rising first if below
+   :data:`SAFE_HEIGHT_MM`); then descend as far as the workspace allows and close the jaw.
+   ``approach="high"`` (the default) aligns at the height the episode starts at;
    ``approach="low"`` first descends to the safe height, where the DSA zoom box around the
-   needle shows the jaws as they align (at the start height they lie above it).
+   needle shows the jaws as they align (at the start height they lie above it). The authors'
+   oracle orders it otherwise: x and y at a pre-grasp height above the needle, then down, then
+   the yaw (``docs/fidelity.md`` measures ours).
 
 It emits the task's 9 discrete actions, so its episodes are valid demonstrations.
 """
@@ -48,6 +50,7 @@ from ..tasks.actions import (
     Z_PLUS,
 )
 from .base import Agent
+from .spec import register_agent
 
 MAX_OFFSET_MM = 1.2
 SAFE_HEIGHT_MM = 3.0
@@ -249,3 +252,10 @@ class ScriptedAgent(Agent):
         needle, order, memo = self._needle_and_order()
         return equally_good(np.asarray(scene.tip, float), float(scene.yaw), needle, memo=memo,
                             approach=self.approach, order=order)
+
+
+register_agent(name="scripted", build=lambda run: ScriptedAgent(seed=run.seed),
+               entry=f"{__name__}:ScriptedAgent", supervision=ScriptedAgent.supervision,
+               description="The scripted demonstrator: it plans from the simulator's needle pose "
+                           "(the privileged state), and produces the protocols' "
+                           "demonstrations.")

@@ -9,11 +9,13 @@ and cached on disk, so nothing binary lives in git.
 Variants (all millimetres):
 
 ============  ======================================================================
-standard      circular arc of 219° (radius ≈ 7.5): ≈ 16 × 11 footprint, 1.0 mm wire
+standard      circular arc of 219° (radius ≈ 7.5 mm): ≈ 16 × 11 mm footprint, 1.0 mm wire
 small         standard × 0.75 (wire too)
 large         standard × 1.3 (wire too)
-irregular1    "J" hook: a straight 10 mm shank ending in a 180° arc of radius 5 (centreline)
-irregular2    "S" wave: one sine period, 15 long, 10 peak to peak (centreline)
+irregular1    "J" hook: a straight 10 mm shank ending in a 180° arc of radius 5 mm
+              (centreline), 1.0 mm wire
+irregular2    "S" wave: one sine period, 15 mm long, 10 mm peak to peak (centreline),
+              1.0 mm wire
 ============  ======================================================================
 
 The ``random`` sampler (:func:`sample_needle`) draws a family (arc, J, S) and its size from
@@ -32,7 +34,16 @@ import numpy as np
 
 from ..atomic import atomic_path
 
-NAMED = ("standard", "small", "large", "irregular1", "irregular2")
+#: The named needles: name -> (its shape's family, as :func:`_shape` draws it; its size against
+#: the standard's 16 × 11 mm footprint, wire included). Each is a task id's needle
+#: (:mod:`~needlebench.tasks.registry`); its description is this module's table.
+NAMED: dict[str, tuple[str, float]] = {
+    "standard": ("arc", 1.0),
+    "small": ("arc", 0.75),
+    "large": ("arc", 1.3),
+    "irregular1": ("j", 1.0),
+    "irregular2": ("s", 1.0),
+}
 
 #: Ranges the procedural ``random`` needle is drawn from (uniform).
 RANDOM_RANGES = {
@@ -222,9 +233,8 @@ def named_needle(name: str) -> Needle:
     """One of :data:`NAMED`; the standard arc fits a 16 × 11 mm footprint."""
     if name not in NAMED:
         raise ValueError(f"unknown needle {name!r}; choose one of {', '.join(NAMED)} or a mesh path")
-    family = {"irregular1": "j", "irregular2": "s"}.get(name, "arc")
+    family, scale = NAMED[name]
     xy = _fit_box(_shape(family), _INNER_BOX)
-    scale = {"small": 0.75, "large": 1.3}.get(name, 1.0)
     # Scale the footprint including the wire, so "large" is 1.3× the standard's outline.
     return _from_centreline(name, xy * scale, _STANDARD_WIRE * scale)
 
