@@ -30,17 +30,20 @@ def test_needlebench_cells_come_from_the_files_and_the_paper_s_from_reported():
     rows = _rows(paper_table.markdown(records))
     files = [json.loads(p.read_text()) for p in (BOARD / "submissions").glob(
         f"dreamerfd--paper-early--{paper_table.TASK}--s*.json")]
-    files = [d for d in files if d["agent"]["preset"] == paper_table.PRESET
-             and "stopped_at" not in d]
+    files = [d for d in files if d["agent"]["preset"] == paper_table.PRESET]
     assert files, "no DreamerfD paper-early file on v1"
-    for i, (step, paper) in enumerate(reported.curve_until(6000)):
+    for step, paper in reported.curve_until(6000):
         paper_cell, mine, *_ = rows[f"DreamerfD, standard needle, {step // 1000}k steps "
                                     "(the authors' curve)"]
         assert paper_cell == f"{paper:.2f}"
-        rates = sorted(d["evaluations"][i]["success_rate"] for d in files)
+        # every seed that reached the mark, a run stopped there (run --until) included
+        rates = sorted(e["success_rate"] for d in files for e in d["evaluations"]
+                       if e["step"] == step)
+        assert f"{len(rates)} seed" in mine
+        value = float(mine.split(" ")[0])
         if len(rates) == 2:  # the IQM of two seeds is their mean
-            assert mine.startswith(f"{sum(rates) / 2:.2f} [")
-        assert f"{len(files)} seed" in mine
+            assert value == round(sum(rates) / 2, 2)
+        assert rates[0] <= value <= rates[-1]
     for task, value in reported.TRANSFER.items():
         label = task.split("-")[1]
         assert rows[f"DreamerfD, transfer to {label} (100 episodes)"][0] == f"{value:.2f}"

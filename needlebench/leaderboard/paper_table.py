@@ -45,6 +45,11 @@ def _runs(records: list[Record], agent: str, protocol: str, stopped: bool = Fals
     return [out[s] for s in sorted(out)]
 
 
+def _mark(run: Record, step: int) -> dict | None:
+    """``run``'s evaluation at ``step``; None where it stopped before it."""
+    return next((e for e in run.data["evaluations"] if e["step"] == step), None)
+
+
 def _seeds(runs: list[Record]) -> str:
     return " ".join(str(r.seed) for r in runs)
 
@@ -73,18 +78,18 @@ def _met(ok: bool | None, text: str) -> str:
 
 
 def _training_rows(records: list[Record]) -> list[list[str]]:
-    early = _runs(records, "dreamerfd", "paper-early")
+    early = _runs(records, "dreamerfd", "paper-early", stopped=True)
     curve = reported.curve_until(PROTOCOLS["paper-early"].train_steps)
     rows = []
-    for i, (step, value) in enumerate(curve):
-        est = eval_estimate([r.data["evaluations"][i] for r in early]) if early else None
+    for step, value in curve:  # each mark: every seed that reached it (stopped runs too)
+        at = [r for r in early if _mark(r, step)]
+        est = eval_estimate([_mark(r, step) for r in at]) if at else None
         rows.append([f"DreamerfD, standard needle, {_k(step)} steps (the authors' curve)",
-                     f"{value:.2f}", _cell(est, early), "—",
-                     _train_command("dreamerfd", "paper-early", early)])
+                     f"{value:.2f}", _cell(est, at), "—",
+                     _train_command("dreamerfd", "paper-early", at)])
     train = _runs(records, "dreamerfd", "paper-train", stopped=True)
-    at = [r for r in train if any(e["step"] == CURVE_AT for e in r.data["evaluations"])]
-    est = eval_estimate([next(e for e in r.data["evaluations"] if e["step"] == CURVE_AT)
-                         for r in at]) if at else None
+    at = [r for r in train if _mark(r, CURVE_AT)]
+    est = eval_estimate([_mark(r, CURVE_AT) for r in at]) if at else None
     goal = LEVELS["curve"]
     rows.append([f"DreamerfD, standard needle, converged ({_k(reported.CONVERGED_AT)} of "
                  f"{_k(PROTOCOLS['paper-train'].train_steps)} steps); needlebench at "
