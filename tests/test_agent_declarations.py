@@ -93,9 +93,9 @@ def test_a_toy_agent_is_declared_by_its_declaration_alone(toy, capsys, monkeypat
 
 
 def test_every_built_in_agent_is_declared_with_its_description():
-    assert list(AGENTS) == ["random", "scripted", "dreamerfd", "dreamerv2", "dreamerv2-no-demos",
+    assert list(AGENTS) == ["bc", "dagger", "dreamerfd", "dreamerv2", "dreamerv2-no-demos",
                             "dreamerfd-no-bc", "dreamerfd-no-actor-grad", "dreamerfd-no-dsa",
-                            "dreamerfd-no-clutch", "ppo", "ppo-state", "bc", "dagger"]
+                            "dreamerfd-no-clutch", "ppo", "ppo-state", "random", "scripted"]
     for name, spec in AGENTS.items():
         assert spec.name == name and spec.description and spec.entry.startswith("needlebench.")
     assert AGENTS["dreamerv2"].configs("paper").obs == "mixed"

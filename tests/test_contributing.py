@@ -2,6 +2,7 @@
 
 import dataclasses
 import re
+import shutil
 import sys
 import textwrap
 import types
@@ -109,8 +110,12 @@ def sticky(monkeypatch):
 
 
 def test_the_agent_recipe(sticky, monkeypatch, tmp_path, capsys):
-    declaring = assigned("needlebench/agents/registry.py", "DECLARING")
-    assert declaring == (*registry.DECLARING, "needlebench.agents.sticky")
+    package = tmp_path / "agents"  # the package's folder with the recipe's module added
+    shutil.copytree(Path(registry.__file__).parent, package,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    (package / "sticky.py").write_text(block("needlebench/agents/sticky.py"))
+    found = registry.declaring(package, "needlebench.agents")
+    assert sorted(found) == sorted((*registry.DECLARING, "needlebench.agents.sticky"))
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     assert f"{'sticky-once':34s} needlebench; baseline; presets: default, long" in out

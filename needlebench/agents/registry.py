@@ -1,10 +1,10 @@
 """Every agent name, and a run's identity resolved once.
 
 Each built-in agent declares itself beside its class (:func:`~.spec.register_agent`); this
-module imports the declaring modules (:data:`DECLARING`, in the order ``needlebench list`` and
-the docs show them) and looks a name up: a built-in one, ``package.module:ClassName`` or an
-installed entry point (:func:`lookup`). :func:`resolve` turns what a user names (agent, preset,
-``--set`` overrides, protocol, task, seed, device, threads) into a frozen :class:`RunConfig`
+module finds the declaring modules by their source, imports them (:data:`DECLARING`) and
+looks a name up: a built-in one, ``package.module:ClassName`` or an installed entry point
+(:func:`lookup`). :func:`resolve` turns what a user names (agent, preset, ``--set``
+overrides, protocol, task, seed, device, threads) into a frozen :class:`RunConfig`
 that carries the spec it was resolved from, so a run looks its agent up once; :func:`build`
 makes the agent from it, and the runner names, hashes and records the run from it. An agent's
 config is a frozen dataclass; presets and variants are overlays on it, so ``--set`` is typed
@@ -14,9 +14,11 @@ agent is built.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import importlib
 import os
+from pathlib import Path
 from typing import Any, Mapping
 
 from ..version import __version__
@@ -26,12 +28,31 @@ from .overrides import typed_overrides
 from .run_config import RunConfig, read_run_record
 from .spec import AGENTS, AgentSpec
 
-#: The modules that declare the built-in agents, imported in this order.
-DECLARING = ("needlebench.agents.random", "needlebench.agents.scripted",
-             "needlebench.agents.dreamer.spec", "needlebench.agents.ppo",
-             "needlebench.agents.cloning.spec")
+
+def declaring(root: Path, package: str) -> tuple[str, ...]:
+    """The modules under folder ``root`` (package ``package``) that import ``register_agent``
+    (its ``__init__`` files aside), by path: found by reading their source, none imported."""
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        if path.name == "__init__.py" or "register_agent" not in text:
+            continue
+        if any(isinstance(node, ast.ImportFrom) and any(a.name == "register_agent"
+                                                          for a in node.names)
+               for node in ast.parse(text).body):
+            found.append(".".join((package, *path.relative_to(root).with_suffix("").parts)))
+    return tuple(found)
+
+
+#: The modules that declare the built-in agents, imported in this order (a new agent's module
+#: is found here by its declaration alone).
+DECLARING = declaring(Path(__file__).parent, __package__)
 for _module in DECLARING:
     importlib.import_module(_module)
+# Listed by their class's module, in declaration order within one: not by import order.
+_SPECS = sorted(AGENTS.values(), key=lambda spec: spec.entry.partition(":")[0])
+AGENTS.clear()
+AGENTS.update((spec.name, spec) for spec in _SPECS)
 
 
 def _outside(cls: type, given: str, dist: tuple[str | None, str | None] | None = None) -> AgentSpec:
