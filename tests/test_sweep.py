@@ -194,3 +194,14 @@ def test_a_local_rays_workers_keep_the_drivers_priority():
                           check=False)  # a Ray of its own: Ray's default niceness is 15
     worker, driver = proc.stdout.split()[-2:]
     assert worker == driver, proc.stderr
+
+
+def test_a_job_s_results_file_is_kept_when_the_worker_wrote_it_never_replaced(tmp_path):
+    from needlebench.sweep.driver import _keep
+
+    path = tmp_path / "run.json"
+    assert _keep(path, "{}") == path and path.read_text() == "{}"  # written
+    assert _keep(path, "{}") == path  # the worker's own bytes, in a shared out
+    with pytest.raises(ValueError, match="already exists"):
+        _keep(path, '{"other": 1}')
+    assert path.read_text() == "{}"

@@ -133,6 +133,15 @@ def run_sweep(grid: Grid, out: str | os.PathLike = "runs", *, address: str | Non
             ray.shutdown()
 
 
+def _keep(path: Path, text: str) -> Path:
+    """The job's results file at ``path``: already there where the worker shares this ``out``
+    (a local sweep) and wrote these very bytes, else written now; another file of that name is
+    refused, never replaced."""
+    if path.is_file() and path.read_text() == text:
+        return path
+    return write_new(path, text)
+
+
 def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, poll_s,
             checkpoint_every):
     have = ray.cluster_resources()
@@ -168,7 +177,7 @@ def _follow(ray, grid, statuses, out, view, cpus, gpus, max_retries, device, pol
                     found = problems(data)
                     if found:
                         raise RuntimeError("invalid results file: " + "; ".join(found))
-                    st.file = write_new(out / got["file"], got["text"])  # never replaced
+                    st.file = _keep(out / got["file"], got["text"])
                     st.state, st.success, st.node = "done", _success(data), got["node"]
                     st.attempts = got["attempt"]
                 except (ray.exceptions.RayError, RuntimeError, ValueError) as exc:  # raised, or
