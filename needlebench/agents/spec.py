@@ -89,8 +89,8 @@ class AgentSpec:
         return outside.origin(self.cls, self.origin["entry"], self.origin["dist"])
 
 
-#: Every built-in agent's spec, by name, in the order declared (outside ones:
-#: :func:`~needlebench.agents.registry.lookup`).
+#: Every built-in agent's spec, by name (outside ones:
+#: :func:`~needlebench.agents.registry.lookup`); :mod:`.registry` orders it by class module.
 AGENTS: dict[str, AgentSpec] = {}
 
 
