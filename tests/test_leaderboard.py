@@ -512,8 +512,10 @@ def test_browser_renders_tables_and_figures(full, tmp_path):
     if browser.chromium() is None:
         pytest.skip("chromium is not installed")
     dom = browser.dump_dom(full / "index.html")
-    # head, runs, paper: training, paper-transfer, family-transfer, paper-robustness
-    assert dom.count("<tr") == (1 + 4 + 4) + (1 + 2 + 1) + (1 + 1 + 1) + (1 + 1 + 1)
+    # Each section (training, paper-transfer, family-transfer, paper-robustness): a table of
+    # head and the paper's rows (no run of FULL is verified), then its unverified rows' own
+    # table, head and runs.
+    assert dom.count("<tr") == (1 + 4 + 1 + 4) + (1 + 1 + 1 + 2) + (1 + 1 + 1 + 1) + (1 + 1 + 1 + 1)
     assert dom.count("<img") == 6 and "dreamerfd" in dom
     png = browser.screenshot(full / "index.html", tmp_path / "shot.png")
     head = png.read_bytes()[:24]
