@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import runpy
 import sys
@@ -37,5 +38,11 @@ def generate(monkeypatch: pytest.MonkeyPatch) -> tuple[dict[str, str | bytes], d
     files = types.SimpleNamespace(get_file_from_path=lambda path: types.SimpleNamespace())
     editor = types.SimpleNamespace(files=files)  # where the nav file is marked excluded
     stand_in.FilesEditor = types.SimpleNamespace(current=lambda: editor)
+    if importlib.util.find_spec("mkdocs") is None:  # the tests' install has no docs extras
+        files_module = types.ModuleType("mkdocs.structure.files")
+        files_module.InclusionLevel = types.SimpleNamespace(EXCLUDED="excluded")
+        for name in ("mkdocs", "mkdocs.structure"):
+            monkeypatch.setitem(sys.modules, name, types.ModuleType(name))
+        monkeypatch.setitem(sys.modules, "mkdocs.structure.files", files_module)
     monkeypatch.setitem(sys.modules, "mkdocs_gen_files", stand_in)
     return written, runpy.run_path(str(GEN_PAGES))
