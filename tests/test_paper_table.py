@@ -1,5 +1,6 @@
 """The paper's table (``leaderboard/paper.md``): the paper's figures beside the files' own."""
 
+import copy
 import json
 import re
 from pathlib import Path
@@ -51,7 +52,33 @@ def test_needlebench_cells_come_from_the_files_and_the_paper_s_from_reported():
 
 def test_with_no_files_every_cell_says_so_and_no_level_is_claimed():
     rows = _rows(paper_table.markdown([]))
-    assert len(rows) == 3 + 1 + 5 + 3 + 5
+    assert len(rows) == len(reported.curve_until(paper_table.CURVE_AT)) + 1 + 5 + 3 + 5
     for _paper, mine, level, command in rows.values():
         assert mine == "no submission yet" and level in ("—", "not yet measured")
         assert re.search(r"needlebench (run|eval) ", command)
+
+
+def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
+    records, _ = load_submissions(BOARD)
+    early = [r for r in records if r.data["protocol"] == "paper-early"
+             and r.data["task"]["id"] == paper_table.TASK and r.data["agent"]["name"] == "dreamerfd"
+             and r.data["agent"]["preset"] == paper_table.PRESET and "stopped_at" not in r.data]
+    assert early
+    before = _rows(paper_table.markdown(records))
+    data = copy.deepcopy(early[0].data)  # carried on under paper-train, stopped at 8k of 140k
+    data["protocol"], data["stopped_at"] = "paper-train", 8000
+    data["evaluations"].append({**copy.deepcopy(data["evaluations"][-1]), "step": 8000})
+    carried = type(early[0])(file="carried.json", data=data)
+    rows = _rows(paper_table.markdown([*records, carried]))
+    for step, _ in reported.curve_until(6000):  # the early marks: the same seeds as before
+        key = f"DreamerfD, standard needle, {step // 1000}k steps (the authors' curve)"
+        assert rows[key][1] == before[key][1]
+    eight = rows["DreamerfD, standard needle, 8k steps (the authors' curve)"]
+    assert eight[1].startswith(f"{data['evaluations'][-1]['success_rate']:.2f}")
+    assert "1 seed" in eight[1] and "--protocol paper-train" in eight[3]
+    assert before["DreamerfD, standard needle, 8k steps (the authors' curve)"][1] == (
+        "no submission yet")
+    converged = next(v for k, v in rows.items() if k.startswith("DreamerfD, standard needle, "
+                                                                 "converged"))
+    assert converged[1] == "no submission yet"
+    assert converged[2] == "not yet measured: the curve has reached 8k"

@@ -77,28 +77,47 @@ def _met(ok: bool | None, text: str) -> str:
     return "not yet measured" if ok is None else f"{'met' if ok else 'not met'}: {text}"
 
 
+def _reached(step: int, *groups: list[Record]) -> list[Record]:
+    """Every seed's run that reached ``step``, from the first of ``groups`` holding one (a
+    paper-train run carried on from paper-early repeats its marks: one seed counts once)."""
+    out: dict[int, Record] = {}
+    for group in groups:
+        for r in group:
+            if r.seed not in out and _mark(r, step):
+                out[r.seed] = r
+    return [out[s] for s in sorted(out)]
+
+
+def _curve_command(runs: list[Record]) -> str:
+    seeds = _seeds(runs) or "0"
+    return (f"`for s in {seeds}; do needlebench run --agent dreamerfd --preset {PRESET} "
+            f"--protocol paper-train --task {TASK} --seed $s --from runs/dreamerfd-{TASK}-"
+            f"paper-early-s$s --until {CURVE_AT} {RUN}; done` (after paper-early)")
+
+
 def _training_rows(records: list[Record]) -> list[list[str]]:
     early = _runs(records, "dreamerfd", "paper-early", stopped=True)
-    curve = reported.curve_until(PROTOCOLS["paper-early"].train_steps)
+    train = _runs(records, "dreamerfd", "paper-train", stopped=True)
+    end = PROTOCOLS["paper-early"].train_steps
     rows = []
-    for step, value in curve:  # each mark: every seed that reached it (stopped runs too)
-        at = [r for r in early if _mark(r, step)]
+    for step, value in reported.curve_until(CURVE_AT):  # every seed that reached the mark
+        at = _reached(step, early, train)
         est = eval_estimate([_mark(r, step) for r in at]) if at else None
         rows.append([f"DreamerfD, standard needle, {_k(step)} steps (the authors' curve)",
                      f"{value:.2f}", _cell(est, at), "—",
-                     _train_command("dreamerfd", "paper-early", at)])
-    train = _runs(records, "dreamerfd", "paper-train", stopped=True)
-    at = [r for r in train if _mark(r, CURVE_AT)]
+                     _train_command("dreamerfd", "paper-early", at) if step <= end
+                     else _curve_command(at)])
+    at = _reached(CURVE_AT, train)
     est = eval_estimate([_mark(r, CURVE_AT) for r in at]) if at else None
     goal = LEVELS["curve"]
+    furthest = max((e["step"] for r in train for e in r.data["evaluations"]), default=0)
+    level = (_met(est.value >= goal, f"{est.value:.2f} against {goal:.2f}") if est else
+             f"not yet measured: the curve has reached {_k(furthest)}" if furthest else
+             _met(None, ""))
     rows.append([f"DreamerfD, standard needle, converged ({_k(reported.CONVERGED_AT)} of "
                  f"{_k(PROTOCOLS['paper-train'].train_steps)} steps); needlebench at "
-                 f"{_k(CURVE_AT)}", reported.TRAIN[0][1], _cell(est, at),
-                 _met(None if est is None else est.value >= goal,
-                      f"{est.value:.2f} against {goal:.2f}" if est else ""),
-                 "`needlebench run --agent dreamerfd --preset cpu-authors --protocol paper-train "
-                 f"--task {TASK} --seed S --from runs/dreamerfd-{TASK}-paper-early-sS --until "
-                 f"{CURVE_AT} {RUN}`"])
+                 f"{_k(CURVE_AT)}", reported.TRAIN[0][1], _cell(est, at), level,
+                 _curve_command(at)])
     return rows
 
 
