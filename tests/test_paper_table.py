@@ -45,9 +45,20 @@ def test_needlebench_cells_come_from_the_files_and_the_paper_s_from_reported():
         if len(rates) == 2:  # the IQM of two seeds is their mean
             assert value == round(sum(rates) / 2, 2)
         assert rates[0] <= value <= rates[-1]
+    transfer = [json.loads(p.read_text()) for p in (BOARD / "submissions").glob(
+        f"dreamerfd--paper-transfer--{paper_table.TASK}--s*.json")]
+    transfer = [d for d in transfer if d["agent"]["preset"] == paper_table.PRESET]
     for task, value in reported.TRANSFER.items():
         label = task.split("-")[1]
-        assert rows[f"DreamerfD, transfer to {label} (100 episodes)"][0] == f"{value:.2f}"
+        paper_cell, mine, *_ = rows[f"DreamerfD, transfer to {label} (100 episodes)"]
+        assert paper_cell == f"{value:.2f}"
+        rates = sorted(e["success_rate"] for d in transfer for e in d["evaluations"]
+                       if e["task"] == f"NeedlePick-{label}-v1")
+        assert len(rates) == len(transfer)  # each file evaluated this needle on v1
+        if len(rates) == 1:
+            assert mine.startswith(f"{rates[0]:.2f} ") and "1 seed" in mine
+        elif rates:
+            assert rates[0] <= float(mine.split(" ")[0]) <= rates[-1]
 
 
 def test_with_no_files_every_cell_says_so_and_no_level_is_claimed():

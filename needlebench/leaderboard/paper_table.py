@@ -11,12 +11,13 @@ from __future__ import annotations
 
 from ..agents.dreamer.config import PRESETS
 from ..protocols.specs import PROTOCOLS, ROBUSTNESS_TASKS, TRANSFER_TASKS
-from ..tasks.registry import versioned
+from ..tasks.registry import version_of, versioned
 from . import reported
 from .cells import Estimate, eval_estimate, evaluation_of, replay_cell
 from .submissions import Record
 
 TASK = "NeedlePick-Standard-v1"
+VERSION = version_of(TASK)  # the version of every task a needlebench cell evaluates
 PRESET = "cpu-authors"  # the networks of every needlebench cell (the CPU's; see SETTING)
 CURVE_AT = 20_000  # the curve's mark compared with the paper's converged figure
 #: (what, the level): the paper's converged success reached within CURVE_AT steps, a success
@@ -125,7 +126,7 @@ def _eval_rows(records: list[Record]) -> list[list[str]]:
     rows = []
     transfer = _runs(records, "dreamerfd", "paper-transfer")
     for task in TRANSFER_TASKS:
-        mine = versioned(task, "v1")
+        mine = versioned(task, VERSION)
         est = eval_estimate([evaluation_of(r, mine) for r in transfer]) if transfer else None
         goal = LEVELS["needle"]
         rows.append([f"DreamerfD, transfer to {mine.split('-')[1]} (100 episodes)",
@@ -134,7 +135,7 @@ def _eval_rows(records: list[Record]) -> list[list[str]]:
                           f"{est.value:.2f} against {goal:.2f}" if est else ""),
                      _eval_command("paper-transfer", transfer)])
     robust = _runs(records, "dreamerfd", "paper-robustness")
-    ests = {t: eval_estimate([evaluation_of(r, versioned(t, "v1")) for r in robust])
+    ests = {t: eval_estimate([evaluation_of(r, versioned(t, VERSION)) for r in robust])
             for t in ROBUSTNESS_TASKS} if robust else {}
     labels = ("η = 0", "η = 0.1", "η = 0.5")
     for task, label in zip(ROBUSTNESS_TASKS, labels):
