@@ -55,10 +55,13 @@ def _seeds(runs: list[Record]) -> str:
     return " ".join(str(r.seed) for r in runs)
 
 
-def _train_command(agent: str, protocol: str, runs: list[Record]) -> str:
+def _train_command(agent: str, protocol: str, runs: list[Record], carry: bool = False) -> str:
+    """The runs' command; ``carry``: each carried on from its paper-early folder to CURVE_AT."""
     seeds = _seeds(runs) or "0"
+    frm = (f"--from runs/dreamerfd-{TASK}-paper-early-s$s --until {CURVE_AT} " if carry else "")
     return (f"`for s in {seeds}; do needlebench run --agent {agent} --preset {PRESET} "
-            f"--protocol {protocol} --task {TASK} --seed $s {RUN}; done`")
+            f"--protocol {protocol} --task {TASK} --seed $s {frm}{RUN}; done`"
+            + (" (after paper-early)" if carry else ""))
 
 
 def _eval_command(protocol: str, runs: list[Record]) -> str:
@@ -89,13 +92,6 @@ def _reached(step: int, *groups: list[Record]) -> list[Record]:
     return [out[s] for s in sorted(out)]
 
 
-def _curve_command(runs: list[Record]) -> str:
-    seeds = _seeds(runs) or "0"
-    return (f"`for s in {seeds}; do needlebench run --agent dreamerfd --preset {PRESET} "
-            f"--protocol paper-train --task {TASK} --seed $s --from runs/dreamerfd-{TASK}-"
-            f"paper-early-s$s --until {CURVE_AT} {RUN}; done` (after paper-early)")
-
-
 def _training_rows(records: list[Record]) -> list[list[str]]:
     early = _runs(records, "dreamerfd", "paper-early", stopped=True)
     train = _runs(records, "dreamerfd", "paper-train", stopped=True)
@@ -107,7 +103,7 @@ def _training_rows(records: list[Record]) -> list[list[str]]:
         rows.append([f"DreamerfD, standard needle, {_k(step)} steps (the authors' curve)",
                      f"{value:.2f}", _cell(est, at), "—",
                      _train_command("dreamerfd", "paper-early", at) if step <= end
-                     else _curve_command(at)])
+                     else _train_command("dreamerfd", "paper-train", at, carry=True)])
     at = _reached(CURVE_AT, train)
     est = eval_estimate([_mark(r, CURVE_AT) for r in at]) if at else None
     goal = LEVELS["curve"]
@@ -118,7 +114,7 @@ def _training_rows(records: list[Record]) -> list[list[str]]:
     rows.append([f"DreamerfD, standard needle, converged ({_k(reported.CONVERGED_AT)} of "
                  f"{_k(PROTOCOLS['paper-train'].train_steps)} steps); needlebench at "
                  f"{_k(CURVE_AT)}", reported.TRAIN[0][1], _cell(est, at), level,
-                 _curve_command(at)])
+                 _train_command("dreamerfd", "paper-train", at, carry=True)])
     return rows
 
 
