@@ -71,15 +71,17 @@ def test_with_no_files_every_cell_says_so_and_no_level_is_claimed():
 
 def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
     records, _ = load_submissions(BOARD)
+    records = [r for r in records if r.data["protocol"] != "paper-train"]  # the board's own
     early = [r for r in records if r.data["protocol"] == "paper-early"
              and r.data["task"]["id"] == paper_table.TASK and r.data["agent"]["name"] == "dreamerfd"
              and r.data["agent"]["preset"] == paper_table.PRESET and "stopped_at" not in r.data]
     assert early
     before = _rows(paper_table.markdown(records))
-    data = copy.deepcopy(early[0].data)  # carried on under paper-train, stopped at 8k of 140k
+    first = max(early, key=lambda r: r.seed)  # not seed 0: the commands' default
+    data = copy.deepcopy(first.data)  # carried on under paper-train, stopped at 8k of 140k
     data["protocol"], data["stopped_at"] = "paper-train", 8000
     data["evaluations"].append({**copy.deepcopy(data["evaluations"][-1]), "step": 8000})
-    carried = type(early[0])(file="carried.json", data=data)
+    carried = type(first)(file="carried.json", data=data)
     rows = _rows(paper_table.markdown([*records, carried]))
     for step, _ in reported.curve_until(6000):  # the early marks: the same seeds as before
         key = f"DreamerfD, standard needle, {step // 1000}k steps (the authors' curve)"
@@ -93,3 +95,4 @@ def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
                                                                  "converged"))
     assert converged[1] == "no submission yet"
     assert converged[2] == "not yet measured: the curve has reached 8k"
+    assert f"for s in {data['seeds']['train']}; " in converged[3]  # the seed carried on

@@ -114,7 +114,8 @@ def _training_rows(records: list[Record]) -> list[list[str]]:
     rows.append([f"DreamerfD, standard needle, converged ({_k(reported.CONVERGED_AT)} of "
                  f"{_k(PROTOCOLS['paper-train'].train_steps)} steps); needlebench at "
                  f"{_k(CURVE_AT)}", reported.TRAIN[0][1], _cell(est, at), level,
-                 _train_command("dreamerfd", "paper-train", at, carry=True)])
+                 _train_command("dreamerfd", "paper-train", at or _reached(furthest, train),
+                                carry=True)])
     return rows
 
 
