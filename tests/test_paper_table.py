@@ -77,11 +77,11 @@ def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
              and r.data["agent"]["preset"] == paper_table.PRESET and "stopped_at" not in r.data]
     assert early
     before = _rows(paper_table.markdown(records))
-    first = max(early, key=lambda r: r.seed)  # not seed 0: the commands' default
-    data = copy.deepcopy(first.data)  # carried on under paper-train, stopped at 8k of 140k
+    carried_from = max(early, key=lambda r: r.seed)  # not seed 0: the commands' default
+    data = copy.deepcopy(carried_from.data)  # carried on under paper-train, stopped at 8k of 140k
     data["protocol"], data["stopped_at"] = "paper-train", 8000
     data["evaluations"].append({**copy.deepcopy(data["evaluations"][-1]), "step": 8000})
-    carried = type(first)(file="carried.json", data=data)
+    carried = type(carried_from)(file="carried.json", data=data)
     rows = _rows(paper_table.markdown([*records, carried]))
     for step, _ in reported.curve_until(6000):  # the early marks: the same seeds as before
         key = f"DreamerfD, standard needle, {step // 1000}k steps (the authors' curve)"
@@ -95,4 +95,7 @@ def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
                                                                  "converged"))
     assert converged[1] == "no submission yet"
     assert converged[2] == "not yet measured: the curve has reached 8k"
-    assert f"for s in {data['seeds']['train']}; " in converged[3]  # the seed carried on
+    ten = rows["DreamerfD, standard needle, 10k steps (the authors' curve)"]
+    assert ten[1] == "no submission yet"
+    for row in (ten, converged):  # marks not reached yet: the seed on its way to them
+        assert f"for s in {data['seeds']['train']}; " in row[3]

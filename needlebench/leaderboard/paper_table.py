@@ -96,6 +96,8 @@ def _training_rows(records: list[Record]) -> list[list[str]]:
     early = _runs(records, "dreamerfd", "paper-early", stopped=True)
     train = _runs(records, "dreamerfd", "paper-train", stopped=True)
     end = PROTOCOLS["paper-early"].train_steps
+    furthest = max((e["step"] for r in train for e in r.data["evaluations"]), default=0)
+    carried = _reached(furthest, train)  # the seeds on their way to a mark not yet reached
     rows = []
     for step, value in reported.curve_until(CURVE_AT):  # every seed that reached the mark
         at = _reached(step, early, train)
@@ -103,19 +105,17 @@ def _training_rows(records: list[Record]) -> list[list[str]]:
         rows.append([f"DreamerfD, standard needle, {_k(step)} steps (the authors' curve)",
                      f"{value:.2f}", _cell(est, at), "—",
                      _train_command("dreamerfd", "paper-early", at) if step <= end
-                     else _train_command("dreamerfd", "paper-train", at, carry=True)])
+                     else _train_command("dreamerfd", "paper-train", at or carried, carry=True)])
     at = _reached(CURVE_AT, train)
     est = eval_estimate([_mark(r, CURVE_AT) for r in at]) if at else None
     goal = LEVELS["curve"]
-    furthest = max((e["step"] for r in train for e in r.data["evaluations"]), default=0)
     level = (_met(est.value >= goal, f"{est.value:.2f} against {goal:.2f}") if est else
              f"not yet measured: the curve has reached {_k(furthest)}" if furthest else
              _met(None, ""))
     rows.append([f"DreamerfD, standard needle, converged ({_k(reported.CONVERGED_AT)} of "
                  f"{_k(PROTOCOLS['paper-train'].train_steps)} steps); needlebench at "
                  f"{_k(CURVE_AT)}", reported.TRAIN[0][1], _cell(est, at), level,
-                 _train_command("dreamerfd", "paper-train", at or _reached(furthest, train),
-                                carry=True)])
+                 _train_command("dreamerfd", "paper-train", at or carried, carry=True)])
     return rows
 
 
