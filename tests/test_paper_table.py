@@ -99,3 +99,31 @@ def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
     assert ten[1] == "no submission yet"
     for row in (ten, converged):  # marks not reached yet: the seed on its way to them
         assert f"for s in {data['seeds']['train']}; " in row[3]
+
+
+def test_an_ablation_on_its_way_shows_its_last_mark_beside_dreamerfd_s_at_the_same_mark():
+    records, _ = load_submissions(BOARD)
+    records = [r for r in records if r.data["agent"]["name"] != "dreamerfd-no-bc"]
+    early = [r for r in records if r.data["protocol"] == "paper-early"
+             and r.data["task"]["id"] == paper_table.TASK and r.data["agent"]["name"] == "dreamerfd"
+             and r.data["agent"]["preset"] == paper_table.PRESET and "stopped_at" not in r.data]
+    assert early
+    data = copy.deepcopy(early[0].data)  # No BC, stopped at 4k of paper-early's 6k
+    data["agent"]["name"], data["stopped_at"] = "dreamerfd-no-bc", 4000
+    data["evaluations"] = [e for e in data["evaluations"] if e["step"] <= 4000]
+    data["evaluations"][-1]["success_rate"] = 0.05
+    stopped = type(early[0])(file="no-bc-at4000.json", data=data)
+    key = "No BC (`dreamerfd-no-bc`), 6k steps"
+    rows = _rows(paper_table.markdown([*records, stopped]))
+    four = _rows(paper_table.markdown(records))[
+        "DreamerfD, standard needle, 4k steps (the authors' curve)"][1].split(" ")[0]
+    _paper, mine, level, command = rows[key]
+    assert mine.startswith("0.05 ") and ", stopped at 4k of 6k; " in mine
+    assert level == f"not yet measured: at 4k, 0.05 against DreamerfD's {four} at 4k"
+    assert "--agent dreamerfd-no-bc " in command
+    full = copy.deepcopy(early[0].data)  # once a run finishes, the stopped one gives way
+    full["agent"]["name"] = "dreamerfd-no-bc"
+    finished = type(early[0])(file="no-bc.json", data=full)
+    mine, level = _rows(paper_table.markdown([*records, stopped, finished]))[key][1:3]
+    assert "stopped at" not in mine and level.startswith(("met: ", "not met: "))
+    assert mine.startswith(f"{full['evaluations'][-1]['success_rate']:.2f} ")

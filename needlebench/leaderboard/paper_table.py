@@ -152,19 +152,29 @@ def _eval_rows(records: list[Record]) -> list[list[str]]:
 
 
 def _comparison_rows(records: list[Record]) -> list[list[str]]:
-    early = _runs(records, "dreamerfd", "paper-early")
-    ref = eval_estimate([r.data["evaluations"][-1] for r in early]) if early else None
+    early = _runs(records, "dreamerfd", "paper-early", stopped=True)
+    end = PROTOCOLS["paper-early"].train_steps
     rows = []
     variants = [*reported.ABLATIONS.items(), ("dreamerv2", "DreamerV2")]
     for agent, label in variants:
-        runs = _runs(records, agent, "paper-early")
-        est = eval_estimate([r.data["evaluations"][-1] for r in runs]) if runs else None
+        runs, at = _runs(records, agent, "paper-early"), end
+        if not runs:  # none has finished: the runs on their way, at the mark all of them reached
+            runs = _runs(records, agent, "paper-early", stopped=True)
+            at = min((r.data["evaluations"][-1]["step"] for r in runs), default=end)
+        est = eval_estimate([_mark(r, at) for r in runs]) if runs else None
+        ref_runs = _reached(at, early)
+        ref = eval_estimate([_mark(r, at) for r in ref_runs]) if ref_runs else None
         paper = reported.ABLATION_RESULT if agent in reported.ABLATIONS else reported.TRAIN[1][1]
-        below = None if est is None or ref is None else est.value < ref.value
-        rows.append([f"{label} (`{agent}`), {_k(PROTOCOLS['paper-early'].train_steps)} steps",
-                     paper, _cell(est, runs),
-                     _met(below, f"{est.value:.2f} against DreamerfD's {ref.value:.2f}"
-                          if below is not None else "") if agent in reported.ABLATIONS else "—",
+        cell = _cell(est, runs)
+        level = "—"
+        if at < end:
+            cell = cell.replace("; ", f", stopped at {_k(at)} of {_k(end)}; ", 1)
+        if agent in reported.ABLATIONS:
+            versus = (f"{est.value:.2f} against DreamerfD's {ref.value:.2f}"
+                      if est is not None and ref is not None else "")
+            level = (f"not yet measured: at {_k(at)}, {versus} at {_k(at)}" if at < end and versus
+                     else _met(None if not versus else est.value < ref.value, versus))
+        rows.append([f"{label} (`{agent}`), {_k(end)} steps", paper, cell, level,
                      _train_command(agent, "paper-early", runs)])
     return rows
 
