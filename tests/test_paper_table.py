@@ -20,6 +20,13 @@ def _rows(md: str) -> dict[str, list[str]]:
     return rows
 
 
+def _finished_dreamerfd(records: list) -> list:
+    """The board's finished DreamerfD paper-early runs of the table's task and preset."""
+    return [r for r in records if r.data["protocol"] == "paper-early"
+            and r.data["task"]["id"] == paper_table.TASK and r.data["agent"]["name"] == "dreamerfd"
+            and r.data["agent"]["preset"] == paper_table.PRESET and "stopped_at" not in r.data]
+
+
 def test_the_committed_page_is_the_generated_one():
     records, invalid = load_submissions(BOARD)
     assert not invalid
@@ -72,9 +79,7 @@ def test_with_no_files_every_cell_says_so_and_no_level_is_claimed():
 def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
     records, _ = load_submissions(BOARD)
     records = [r for r in records if r.data["protocol"] != "paper-train"]  # the board's own
-    early = [r for r in records if r.data["protocol"] == "paper-early"
-             and r.data["task"]["id"] == paper_table.TASK and r.data["agent"]["name"] == "dreamerfd"
-             and r.data["agent"]["preset"] == paper_table.PRESET and "stopped_at" not in r.data]
+    early = _finished_dreamerfd(records)
     assert early
     before = _rows(paper_table.markdown(records))
     carried_from = max(early, key=lambda r: r.seed)  # not seed 0: the commands' default
@@ -104,9 +109,7 @@ def test_a_curve_carried_on_counts_each_seed_once_and_shows_how_far_it_got():
 def test_an_ablation_on_its_way_shows_its_last_mark_beside_dreamerfd_s_at_the_same_mark():
     records, _ = load_submissions(BOARD)
     records = [r for r in records if r.data["agent"]["name"] != "dreamerfd-no-bc"]
-    early = [r for r in records if r.data["protocol"] == "paper-early"
-             and r.data["task"]["id"] == paper_table.TASK and r.data["agent"]["name"] == "dreamerfd"
-             and r.data["agent"]["preset"] == paper_table.PRESET and "stopped_at" not in r.data]
+    early = _finished_dreamerfd(records)
     assert early
     data = copy.deepcopy(early[0].data)  # No BC, stopped at 4k of paper-early's 6k
     data["agent"]["name"], data["stopped_at"] = "dreamerfd-no-bc", 4000

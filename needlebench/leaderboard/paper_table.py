@@ -71,14 +71,19 @@ def _eval_command(protocol: str, runs: list[Record]) -> str:
             "paper-early)")
 
 
-def _cell(est: Estimate | None, runs: list[Record]) -> str:
+def _cell(est: Estimate | None, runs: list[Record], note: str = "") -> str:
     if est is None or not runs:
         return "no submission yet"
-    return f"{est.text()}; {replay_cell(runs).text}"
+    return f"{est.text()}{note}; {replay_cell(runs).text}"
 
 
 def _met(ok: bool | None, text: str) -> str:
     return "not yet measured" if ok is None else f"{'met' if ok else 'not met'}: {text}"
+
+
+def _estimate_at(step: int, runs: list[Record]) -> Estimate | None:
+    """The runs' estimate at the mark ``step`` (each of them reached it); None without runs."""
+    return eval_estimate([_mark(r, step) for r in runs]) if runs else None
 
 
 def _reached(step: int, *groups: list[Record]) -> list[Record]:
@@ -101,13 +106,13 @@ def _training_rows(records: list[Record]) -> list[list[str]]:
     rows = []
     for step, value in reported.curve_until(CURVE_AT):  # every seed that reached the mark
         at = _reached(step, early, train)
-        est = eval_estimate([_mark(r, step) for r in at]) if at else None
+        est = _estimate_at(step, at)
         rows.append([f"DreamerfD, standard needle, {_k(step)} steps (the authors' curve)",
                      f"{value:.2f}", _cell(est, at), "—",
                      _train_command("dreamerfd", "paper-early", at) if step <= end
                      else _train_command("dreamerfd", "paper-train", at or carried, carry=True)])
     at = _reached(CURVE_AT, train)
-    est = eval_estimate([_mark(r, CURVE_AT) for r in at]) if at else None
+    est = _estimate_at(CURVE_AT, at)
     goal = LEVELS["curve"]
     level = (_met(est.value >= goal, f"{est.value:.2f} against {goal:.2f}") if est else
              f"not yet measured: the curve has reached {_k(furthest)}" if furthest else
@@ -161,19 +166,16 @@ def _comparison_rows(records: list[Record]) -> list[list[str]]:
         if not runs:  # none has finished: the runs on their way, at the mark all of them reached
             runs = _runs(records, agent, "paper-early", stopped=True)
             at = min((r.data["evaluations"][-1]["step"] for r in runs), default=end)
-        est = eval_estimate([_mark(r, at) for r in runs]) if runs else None
-        ref_runs = _reached(at, early)
-        ref = eval_estimate([_mark(r, at) for r in ref_runs]) if ref_runs else None
+        est, ref = _estimate_at(at, runs), _estimate_at(at, _reached(at, early))
         paper = reported.ABLATION_RESULT if agent in reported.ABLATIONS else reported.TRAIN[1][1]
-        cell = _cell(est, runs)
+        cell = _cell(est, runs, f", stopped at {_k(at)} of {_k(end)}" if at < end else "")
         level = "—"
-        if at < end:
-            cell = cell.replace("; ", f", stopped at {_k(at)} of {_k(end)}; ", 1)
-        if agent in reported.ABLATIONS:
-            versus = (f"{est.value:.2f} against DreamerfD's {ref.value:.2f}"
-                      if est is not None and ref is not None else "")
-            level = (f"not yet measured: at {_k(at)}, {versus} at {_k(at)}" if at < end and versus
-                     else _met(None if not versus else est.value < ref.value, versus))
+        if agent in reported.ABLATIONS and (est is None or ref is None):
+            level = _met(None, "")
+        elif agent in reported.ABLATIONS:
+            versus = f"{est.value:.2f} against DreamerfD's {ref.value:.2f}"
+            level = (f"not yet measured: at {_k(at)}, {versus} at {_k(at)}" if at < end
+                     else _met(est.value < ref.value, versus))
         rows.append([f"{label} (`{agent}`), {_k(end)} steps", paper, cell, level,
                      _train_command(agent, "paper-early", runs)])
     return rows
